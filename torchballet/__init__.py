@@ -1,0 +1,22 @@
+"""torchballet: learn a highly structured motion model and track arms in video.
+
+A PyTorch re-creation and extension of Zhao, Wang and Shum, "Learning A Highly
+Structured Motion Model for 3D Human Tracking".
+"""
+
+from torchballet.body import ArmBody, Camera, forward_kinematics, keypoints_2d
+from torchballet.data import LabeledClip, MotionClip
+from torchballet.errors import TorchballetError
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    "ArmBody",
+    "Camera",
+    "forward_kinematics",
+    "keypoints_2d",
+    "MotionClip",
+    "LabeledClip",
+    "TorchballetError",
+]

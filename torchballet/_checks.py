@@ -1,0 +1,67 @@
+"""Shape and finiteness checks used at the public boundary."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from torchballet.errors import ShapeError, ValueRangeError
+
+__all__ = ["check_shape", "check_finite", "as_float_tensor"]
+
+
+def check_shape(x: torch.Tensor, shape: Sequence[int | str | None], name: str) -> None:
+    """Check the trailing dimensions of ``x`` against ``shape``.
+
+    Args:
+        x: the tensor to check.
+        shape: expected trailing shape; ``None`` or a letter matches any size,
+            an int must match exactly. A leading ``"..."`` allows any number of
+            leading dimensions; without it the number of dims must match.
+        name: the argument name, used in the message.
+
+    Raises:
+        ShapeError: when the shape does not match.
+    """
+    if not isinstance(x, torch.Tensor):
+        raise ShapeError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+    spec = list(shape)
+    any_leading = bool(spec) and spec[0] == "..."
+    if any_leading:
+        spec = spec[1:]
+    pretty = "(" + ", ".join(str(s) for s in shape) + ")"
+    if (any_leading and x.dim() < len(spec)) or (not any_leading and x.dim() != len(spec)):
+        raise ShapeError(f"{name} must have shape {pretty}, got {tuple(x.shape)}")
+    tail = x.shape[x.dim() - len(spec) :]
+    for got, want in zip(tail, spec):
+        if isinstance(want, int) and got != want:
+            raise ShapeError(f"{name} must have shape {pretty}, got {tuple(x.shape)}")
+
+
+def check_finite(x: torch.Tensor, name: str, frame_dim: int | None = None) -> None:
+    """Raise :class:`ValueRangeError` if ``x`` has NaN or infinite entries.
+
+    Args:
+        x: the tensor to check.
+        name: the argument name, used in the message.
+        frame_dim: if given, the dimension that indexes frames; the message then
+            names the first bad frame.
+    """
+    bad = ~torch.isfinite(x)
+    if bool(bad.any()):
+        idx = torch.nonzero(bad)[0].tolist()
+        where = f"at index {tuple(idx)}"
+        if frame_dim is not None:
+            where = f"at frame {idx[frame_dim]} (index {tuple(idx)})"
+        raise ValueRangeError(f"{name} has a NaN or infinite value {where}")
+
+
+def as_float_tensor(x: object, name: str, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """Convert array-likes to a floating tensor, keeping float64 tensors as they are."""
+    if isinstance(x, torch.Tensor):
+        return x if x.is_floating_point() else x.to(dtype)
+    try:
+        return torch.as_tensor(x, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be array-like of numbers: {exc}") from exc
