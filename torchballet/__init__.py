@@ -5,7 +5,8 @@ Structured Motion Model for 3D Human Tracking".
 """
 
 from torchballet.body import ArmBody, Camera, forward_kinematics, keypoints_2d
-from torchballet.data import LabeledClip, MotionClip
+from torchballet.data import LabeledClip, MotionClip, load_amc
+from torchballet.data.synthetic import synthetic_ballet, synthetic_ballet_clip
 from torchballet.errors import TorchballetError
 
 __version__ = "0.1.0"
@@ -19,4 +20,6 @@ __all__ = [
     "MotionClip",
     "LabeledClip",
     "TorchballetError",
+    "load_amc",
 ]
+__all__ += ["synthetic_ballet", "synthetic_ballet_clip"]

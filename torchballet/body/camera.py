@@ -37,10 +37,14 @@ class Camera:
         if not (self.scale > 0 and math.isfinite(self.scale)):
             raise ConfigError(f"Camera.scale must be a positive finite number, got {self.scale}")
 
-    def rotation(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    def rotation(
+        self, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+    ) -> torch.Tensor:
         """The yaw rotation as a ``(3, 3)`` matrix."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=dtype)
+        return torch.tensor(
+            [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=dtype, device=device
+        )
 
     @staticmethod
     def fit_to_image(
@@ -48,15 +52,34 @@ class Camera:
     ) -> Camera:
         """A camera that frames the upper body with raised arms inside ``height x width``.
 
-        The box framed spans both arms stretched sideways and raised overhead plus
-        the head, and down to the hips.
+        The box framed holds every point within ``arm_length + hand_length`` of a
+        shoulder (arms stretched sideways, forwards, overhead or hanging) as seen
+        after the ``yaw`` turn, and reaches down to the hips.
+
+        Args:
+            body: the body to frame.
+            height: image height ``H`` in pixels.
+            width: image width ``W`` in pixels.
+            yaw: the camera's yaw in radians.
+            margin: free border as a fraction of each image side.
+
+        Returns:
+            the camera.
+
+        Raises:
+            ConfigError: for a non-positive image size or a margin outside ``[0, 0.5)``.
         """
         if height <= 0 or width <= 0:
             raise ConfigError(f"image size must be positive, got {height}x{width}")
-        reach = body.shoulder_half_width + body.arm_length + body.hand_length
-        top = body.arm_length + body.hand_length
-        bottom = body.torso_height
-        span_x = 2 * reach * max(abs(math.cos(yaw)), 0.75)
+        if not 0 <= margin < 0.5:
+            raise ConfigError(f"margin must be in [0, 0.5), got {margin}")
+        reach = body.arm_length + body.hand_length
+        top = reach
+        # Finger tips of hanging arms may be lower than the hips.
+        bottom = max(body.torso_height, reach)
+        # After the yaw turn a shoulder is at |cos(yaw)| * half width from the axis and
+        # the arm adds at most its reach in any direction.
+        span_x = 2 * (abs(math.cos(yaw)) * body.shoulder_half_width + reach)
         span_y = top + bottom
         scale = min(width * (1 - 2 * margin) / span_x, height * (1 - 2 * margin) / span_y)
         cy = height * margin + scale * top
@@ -74,7 +97,7 @@ def project_points(points: torch.Tensor, camera: Camera) -> torch.Tensor:
         pixels ``(u, v)`` with shape :math:`(..., 2)`.
     """
     check_shape(points, ("...", 3), "points")
-    r = camera.rotation(points.dtype)
+    r = camera.rotation(points.dtype, points.device)
     q = points @ r.T
     u = camera.center[0] + camera.scale * q[..., 0]
     v = camera.center[1] - camera.scale * q[..., 1]

@@ -76,7 +76,9 @@ def euler_xyz(angles: torch.Tensor) -> torch.Tensor:
 
 
 def _deg_axis(x: float, y: float, z: float) -> tuple[tuple[float, ...], ...]:
-    m = euler_xyz(torch.tensor([math.radians(x), math.radians(y), math.radians(z)], dtype=torch.float64))
+    m = euler_xyz(
+        torch.tensor([math.radians(x), math.radians(y), math.radians(z)], dtype=torch.float64)
+    )
     return tuple(tuple(float(v) for v in row) for row in m.tolist())
 
 
@@ -137,18 +139,22 @@ class ArmBody:
         """Shoulder to wrist length of a straight arm."""
         return self.upper_arm_length + self.forearm_length
 
-    def shoulders(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    def shoulders(
+        self, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+    ) -> torch.Tensor:
         """Shoulder positions, shape :math:`(A=2, 3)` (right at ``-x``, left at ``+x``)."""
         w = self.shoulder_half_width
-        return torch.tensor([[-w, 0.0, 0.0], [w, 0.0, 0.0]], dtype=dtype)
+        return torch.tensor([[-w, 0.0, 0.0], [w, 0.0, 0.0]], dtype=dtype, device=device)
 
-    def chain_tensors(self, dtype: torch.dtype = torch.float32) -> dict[str, torch.Tensor]:
+    def chain_tensors(
+        self, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+    ) -> dict[str, torch.Tensor]:
         """The chain constants as tensors: axes ``(2, 3, 3)``, directions ``(2, 3)``."""
         return {
-            "C_h": torch.tensor(self.humerus_axis, dtype=dtype),
-            "C_f": torch.tensor(self.radius_axis, dtype=dtype),
-            "d_h": torch.tensor(self.humerus_direction, dtype=dtype),
-            "d_f": torch.tensor(self.radius_direction, dtype=dtype),
+            "C_h": torch.tensor(self.humerus_axis, dtype=dtype, device=device),
+            "C_f": torch.tensor(self.radius_axis, dtype=dtype, device=device),
+            "d_h": torch.tensor(self.humerus_direction, dtype=dtype, device=device),
+            "d_f": torch.tensor(self.radius_direction, dtype=dtype, device=device),
         }
 
 
@@ -169,19 +175,21 @@ def forward_kinematics(angles: torch.Tensor, body: ArmBody | None = None) -> tor
         torch.Size([5, 2, 3, 3])
     """
     check_shape(angles, ("...", 2, 4), "angles")
+    if not angles.is_floating_point():
+        angles = angles.to(torch.float32)
     body = body or ArmBody()
-    dtype = angles.dtype
-    k = body.chain_tensors(dtype)
+    dtype, device = angles.dtype, angles.device
+    k = body.chain_tensors(dtype, device)
     c_h, c_f, d_h, d_f = k["C_h"], k["C_f"], k["d_h"], k["d_f"]
     m = euler_xyz(angles[..., :3])  # (..., 2, 3, 3)
     r_h = c_h @ m @ c_h.transpose(-1, -2)
     r_f = r_h @ c_f @ rot_x(angles[..., 3]) @ c_f.transpose(-1, -2)
     # Both arms in right-arm form: the shoulder at -x.
-    shoulder = body.shoulders(dtype)[0].expand(*angles.shape[:-1], 3)
+    shoulder = body.shoulders(dtype, device)[0].expand(*angles.shape[:-1], 3)
     elbow = shoulder + body.upper_arm_length * (r_h @ d_h.unsqueeze(-1)).squeeze(-1)
     wrist = elbow + body.forearm_length * (r_f @ d_f.unsqueeze(-1)).squeeze(-1)
     pts = torch.stack([shoulder, elbow, wrist], dim=-2)  # (..., 2, 3, 3)
     # Arm 1 was computed in mirrored (right-arm) form: reflect it back.
-    sign = torch.ones(2, 1, 3, dtype=dtype)
+    sign = torch.ones(2, 1, 3, dtype=dtype, device=device)
     sign[1, 0, 0] = -1.0
     return pts * sign

@@ -1,0 +1,53 @@
+"""Tracking: resampling schemes, particle dynamics, the batched filter, the Tracker."""
+
+from torchballet.track.dynamics import (
+    ConstantVelocityConfig,
+    ConstantVelocityDynamics,
+    ConstantVelocityState,
+    MixtureConfig,
+    MixtureDynamics,
+    MixtureState,
+)
+from torchballet.track.filter import (
+    MeasurementModel,
+    StepResult,
+    condensation_step,
+    gather_particles,
+    reweight,
+)
+from torchballet.track.resampling import (
+    RESAMPLERS,
+    effective_sample_size,
+    get_resampler,
+    multinomial,
+    resample_if_needed,
+    residual,
+    stratified,
+    systematic,
+)
+from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
+
+__all__ = [
+    "Tracker",
+    "TrackResult",
+    "segments_from_probs",
+    "MixtureDynamics",
+    "MixtureConfig",
+    "MixtureState",
+    "ConstantVelocityDynamics",
+    "ConstantVelocityConfig",
+    "ConstantVelocityState",
+    "MeasurementModel",
+    "StepResult",
+    "condensation_step",
+    "gather_particles",
+    "reweight",
+    "RESAMPLERS",
+    "get_resampler",
+    "systematic",
+    "stratified",
+    "multinomial",
+    "residual",
+    "effective_sample_size",
+    "resample_if_needed",
+]

@@ -1,0 +1,71 @@
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.likelihood.edges import SegmentSet, canny_edges, detect_segments
+
+
+def rectangle_frame(h=120, w=160, box=(40, 30, 120, 90), noise=0.0, seed=0):
+    img = np.full((h, w, 3), 0.2, np.float32)
+    x1, y1, x2, y2 = box
+    cv2.rectangle(img, (x1, y1), (x2, y2), (0.9, 0.8, 0.7), thickness=-1)
+    if noise:
+        img += np.random.default_rng(seed).normal(0, noise, img.shape).astype(np.float32)
+    return torch.from_numpy(np.clip(img, 0, 1)).permute(2, 0, 1)
+
+
+def test_smoke_cardinality():
+    frames = torch.stack([rectangle_frame(), torch.full((3, 120, 160), 0.5)])
+    seg = detect_segments(frames)
+    assert isinstance(seg, SegmentSet)
+    assert seg.segments.shape[0] == 2 and seg.segments.shape[2] == 4
+    assert seg.mask.shape == seg.segments.shape[:2]
+    assert bool(seg.mask[0].any()) and not bool(seg.mask[1].any())
+    assert canny_edges(frames).shape == (2, 1, 120, 160)
+
+
+def test_exception():
+    with pytest.raises(ShapeError):
+        detect_segments(torch.zeros(3, 10, 10))
+    with pytest.raises(ShapeError):
+        detect_segments(torch.zeros(0, 3, 10, 10))
+    with pytest.raises(ShapeError):
+        detect_segments(torch.zeros(1, 3, 0, 10))
+    bad = torch.zeros(2, 3, 10, 10)
+    bad[1, 0, 2, 2] = float("nan")
+    with pytest.raises(ValueRangeError, match="frame 1"):
+        detect_segments(bad)
+    with pytest.raises(ConfigError):
+        detect_segments(torch.zeros(1, 3, 10, 10), max_segments=0)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+def test_finds_rectangle_sides(noise, seed):
+    box = (40, 30, 120, 90)
+    seg = detect_segments(rectangle_frame(box=box, noise=noise, seed=seed)[None], min_length=15)
+    s = seg.segments[0][seg.mask[0]]
+    x1, y1, x2, y2 = box
+    sides = {
+        "top": lambda q: (q[:, 1] - y1).abs().max() < 3 and (q[:, 3] - y1).abs().max() < 3,
+        "bottom": lambda q: (q[:, 1] - y2).abs().max() < 3 and (q[:, 3] - y2).abs().max() < 3,
+        "left": lambda q: (q[:, 0] - x1).abs().max() < 3 and (q[:, 2] - x1).abs().max() < 3,
+        "right": lambda q: (q[:, 0] - x2).abs().max() < 3 and (q[:, 2] - x2).abs().max() < 3,
+    }
+    for name, on_side in sides.items():
+        lengths = [float(torch.hypot(r[2] - r[0], r[3] - r[1])) for r in s if on_side(r[None])]
+        full = (x2 - x1) if name in ("top", "bottom") else (y2 - y1)
+        # noise may break a side into a few pieces; together they cover it
+        assert lengths and sum(lengths) > 0.7 * full, (name, lengths)
+        assert sum(lengths) < 1.3 * full, (name, lengths)
+    assert bool((seg.lengths[0][seg.mask[0]] >= 15).all())
+
+
+def test_max_segments_longest_first():
+    frame = rectangle_frame()[None]
+    all_seg = detect_segments(frame, min_length=5)
+    two = detect_segments(frame, min_length=5, max_segments=2)
+    assert two.segments.shape[1] == 2
+    top = all_seg.lengths[0].sort(descending=True).values[:2]
+    torch.testing.assert_close(two.lengths[0], top)

@@ -1,0 +1,212 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.learn.model import MotionModel, Primitive
+from torchballet.track.dynamics import (
+    ConstantVelocityConfig,
+    ConstantVelocityDynamics,
+    ConstantVelocityState,
+    MixtureConfig,
+    MixtureDynamics,
+    MixtureState,
+    mean_at_phase,
+)
+
+QUIET = MixtureConfig(
+    noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0, init_std=0.0, pull=0.5
+)
+
+
+def ramp_model(transitions: list[list[float]] | None = None, speed_std: float = 0.0) -> MotionModel:
+    """up: 0 -> 1 in 11 samples; down: 1 -> 0; hold: pose 2 (static, 30 frames); far: 5 -> 6."""
+    t = torch.linspace(0, 1, 11).unsqueeze(1).repeat(1, 4)
+    eye = torch.eye(4)
+    up = Primitive("up", "dynamic", t, eye, torch.full((4,), 0.1), 0.01 * eye, 10.0, 0.0, speed_std)
+    down = Primitive(
+        "down", "dynamic", 1 - t, eye, torch.full((4,), -0.1), 0.01 * eye, 10.0, 0.0, speed_std
+    )
+    pose = torch.full((1, 4), 2.0)
+    hold = Primitive(
+        "hold", "static", pose, 0.9 * eye, 0.1 * pose[0], 0.01 * eye, 30.0, 5.0, speed_std
+    )
+    far = Primitive(
+        "far", "dynamic", 5 + t, eye, torch.full((4,), 0.1), 0.01 * eye, 10.0, 0.0, speed_std
+    )
+    trans = torch.tensor(
+        transitions
+        or [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    )
+    return MotionModel([up, down, hold, far], trans, torch.full((4,), 0.25), fps=30.0)
+
+
+def test_mean_at_phase_interpolates() -> None:
+    means = torch.tensor([[[0.0], [1.0], [3.0]], [[7.0], [7.0], [7.0]]])
+    lengths = torch.tensor([3, 1])
+    k = torch.tensor([0, 0, 0, 1])
+    ph = torch.tensor([0.0, 0.25, 1.0, 0.6])
+    out = mean_at_phase(means, lengths, k, ph)
+    assert torch.allclose(out[:, 0], torch.tensor([0.0, 0.5, 3.0, 7.0]))
+
+
+def test_initialize_shapes_and_ranges(seed: int) -> None:
+    dyn = MixtureDynamics(ramp_model())
+    init = torch.zeros(3, 2, 4)
+    s = dyn.initialize(init, 50, torch.Generator().manual_seed(seed))
+    assert isinstance(s, MixtureState)
+    assert s.angles.shape == (3, 50, 2, 4)
+    assert s.primitive.shape == s.phase.shape == s.speed.shape == (3, 50, 2)
+    assert s.primitive.dtype == torch.long
+    assert bool((s.phase >= 0).all() and (s.phase < 1).all() and (s.speed > 0).all())
+
+
+def test_initialize_picks_nearby_primitive_and_phase(seed: int) -> None:
+    dyn = MixtureDynamics(ramp_model())
+    init = torch.zeros(1, 2, 4)
+    init[0, 0] = 5.3  # arm 0 is on "far" at phase 0.3; arm 1 at 0 (start of up / end of down)
+    s = dyn.initialize(init, 400, torch.Generator().manual_seed(seed))
+    arm0 = s.primitive[0, :, 0]
+    assert float((arm0 == 3).float().mean()) > 0.95
+    assert abs(float(s.phase[0, arm0 == 3, 0].mean()) - 0.3) < 0.1
+    arm1 = s.primitive[0, :, 1]
+    assert float(((arm1 == 0) | (arm1 == 1)).float().mean()) > 0.95
+    on_up = arm1 == 0
+    assert float(s.phase[0, on_up, 1].mean()) < 0.2
+    assert float(s.phase[0, arm1 == 1, 1].mean()) > 0.8
+
+
+def test_noise_free_particle_follows_mean_and_transitions() -> None:
+    dyn = MixtureDynamics(ramp_model(), QUIET)
+    s = MixtureState(
+        torch.zeros(1, 1, 2, 4),
+        torch.zeros(1, 1, 2, dtype=torch.long),
+        torch.zeros(1, 1, 2),
+        torch.ones(1, 1, 2),
+    )
+    traj = []
+    for _ in range(20):
+        s = dyn.predict(s, torch.Generator().manual_seed(0))
+        traj.append((s.angles[0, 0, 0, 0].item(), s.primitive[0, 0, 0].item()))
+    # up takes 10 frames from 0 to 1, then down (deterministic transition) back to 0
+    assert traj[4][0] == pytest.approx(0.5, abs=1e-4)
+    assert traj[9][1] == 1  # switched to "down" at the end of "up"
+    assert traj[9][0] == pytest.approx(1.0, abs=1e-4)
+    assert traj[14][0] == pytest.approx(0.5, abs=1e-4)
+    assert traj[19][1] == 0
+
+
+def test_transition_frequencies_follow_the_matrix(seed: int) -> None:
+    trans = [[0.0, 0.3, 0.0, 0.7], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0]]
+    dyn = MixtureDynamics(ramp_model(trans), QUIET)
+    n = 4000
+    s = MixtureState(
+        torch.zeros(1, n, 2, 4),
+        torch.zeros(1, n, 2, dtype=torch.long),
+        torch.full((1, n, 2), 0.95),
+        torch.ones(1, n, 2),
+    )
+    s = dyn.predict(s, torch.Generator().manual_seed(seed))
+    share = float((s.primitive == 3).float().mean())
+    assert abs(share - 0.7) < 0.04
+    assert bool(((s.primitive == 1) | (s.primitive == 3)).all())
+    assert bool((s.phase < 0.1).all())
+
+
+def test_static_primitive_holds_pose_for_its_duration(seed: int) -> None:
+    trans = [[0.0, 1, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [0, 0, 0, 1.0]]
+    dyn = MixtureDynamics(
+        ramp_model(trans), MixtureConfig(noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0)
+    )
+    g = torch.Generator().manual_seed(seed)
+    n = 300
+    prim = torch.full((1, n, 2), 2, dtype=torch.long)
+    s = MixtureState(
+        torch.full((1, n, 2, 4), 2.0), prim, torch.zeros(1, n, 2), dyn._draw_speed(prim, g)
+    )
+    left_at = torch.full((n, 2), -1)
+    for t in range(150):
+        s = dyn.predict(s, g)
+        still = s.primitive[0] == 2
+        assert torch.allclose(s.angles[0][still], torch.full_like(s.angles[0][still], 2.0))
+        newly = (~still) & (left_at < 0)
+        left_at[newly] = t + 1
+    assert bool((left_at > 0).all())
+    # duration_mean 30, duration_std 5 frames
+    assert abs(float(left_at.float().mean()) - 30.0) < 2.5
+    assert 2.0 < float(left_at.float().std()) < 9.0
+
+
+def test_speed_walk_stays_positive(seed: int) -> None:
+    dyn = MixtureDynamics(ramp_model(speed_std=0.5), MixtureConfig(speed_walk_std=1.0))
+    g = torch.Generator().manual_seed(seed)
+    s = dyn.initialize(torch.zeros(2, 2, 4), 100, g)
+    for _ in range(10):
+        s = dyn.predict(s, g)
+    c = dyn.config
+    assert bool((s.speed >= c.min_speed).all() and (s.speed <= c.max_speed).all())
+    assert bool((s.phase >= 0).all() and (s.phase < 1).all())
+    assert torch.isfinite(s.angles).all()
+
+
+def test_same_generator_seed_same_particles() -> None:
+    dyn = MixtureDynamics(ramp_model(speed_std=0.2))
+
+    def run(seed: int) -> MixtureState:
+        g = torch.Generator().manual_seed(seed)
+        s = dyn.initialize(torch.zeros(1, 2, 4), 64, g)
+        for _ in range(15):
+            s = dyn.predict(s, g)
+        return s
+
+    a, b, c = run(1), run(1), run(2)
+    assert all(torch.equal(x, y) for x, y in zip(a, b))
+    assert not torch.equal(a.angles, c.angles)
+
+
+def test_mixture_bad_input() -> None:
+    dyn = MixtureDynamics(ramp_model())
+    with pytest.raises(ShapeError, match="init_angles"):
+        dyn.initialize(torch.zeros(2, 4), 10)
+    bad = torch.zeros(1, 2, 4)
+    bad[0, 1, 2] = float("nan")
+    with pytest.raises(ValueRangeError, match="init_angles"):
+        dyn.initialize(bad, 10)
+    with pytest.raises(ConfigError, match="n_particles"):
+        dyn.initialize(torch.zeros(1, 2, 4), 0)
+    with pytest.raises(ConfigError, match="pull"):
+        MixtureConfig(pull=2.0)
+    with pytest.raises(ConfigError, match="min_speed"):
+        MixtureConfig(min_speed=0.0)
+    m = ramp_model()
+    m.transitions = -m.transitions
+    with pytest.raises(ConfigError, match="negative"):
+        MixtureDynamics(m)
+
+
+def test_zero_transition_row_restarts_from_initial() -> None:
+    trans = [[0.0, 0, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [0, 0, 0, 1.0]]
+    dyn = MixtureDynamics(ramp_model(trans), QUIET)
+    assert torch.allclose(dyn.transitions.sum(-1), torch.ones(4))
+
+
+def test_constant_velocity() -> None:
+    dyn = ConstantVelocityDynamics(ConstantVelocityConfig(0.0, 0.0, init_std=0.0))
+    s = dyn.initialize(torch.zeros(2, 2, 4), 5, torch.Generator().manual_seed(0))
+    assert isinstance(s, ConstantVelocityState)
+    s = ConstantVelocityState(s.angles, torch.full_like(s.angles, 0.1))
+    for _ in range(3):
+        s = dyn.predict(s, torch.Generator().manual_seed(0))
+    assert torch.allclose(s.angles, torch.full((2, 5, 2, 4), 0.3))
+    noisy = ConstantVelocityDynamics()
+    g = torch.Generator().manual_seed(0)
+    s = noisy.initialize(torch.zeros(1, 2, 4), 2000, g)
+    s = noisy.predict(s, g)
+    assert (
+        abs(float(s.velocity.std()) - noisy.config.velocity_std) < 0.1 * noisy.config.velocity_std
+    )
+    with pytest.raises(ConfigError):
+        ConstantVelocityConfig(damping=1.5)
+    with pytest.raises(ShapeError):
+        noisy.initialize(torch.zeros(1, 3, 4), 4)

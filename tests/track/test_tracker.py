@@ -1,0 +1,223 @@
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+import torch
+
+from torchballet.body import ArmBody, Camera
+from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueRangeError
+from torchballet.learn.model import MotionModel, Primitive
+from torchballet.likelihood.angles import AngleLikelihood
+from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
+
+L = 15  # frames per primitive
+
+
+def up_down_model() -> MotionModel:
+    t = torch.linspace(0, 1, L).unsqueeze(1)
+    up = torch.cat([0.8 * t, -0.6 * t, 0.4 * t, 1.2 * t], dim=1)
+    down = up.flip(0)
+    eye = torch.eye(4)
+    prims = [
+        Primitive("up", "dynamic", up, eye, up[1] - up[0], 0.01 * eye, float(L), 1.0, 0.1),
+        Primitive("down", "dynamic", down, eye, down[1] - down[0], 0.01 * eye, float(L), 1.0, 0.1),
+    ]
+    return MotionModel(
+        prims, torch.tensor([[0.0, 1.0], [1.0, 0.0]]), torch.tensor([0.5, 0.5]), fps=30.0
+    )
+
+
+def up_down_truth(n_frames: int, offset: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Angles (T, 2, 4) alternating up / down (arm 1 lagging by ``offset``) and labels (T, 2)."""
+    m = up_down_model()
+    traj = torch.cat([m.primitives[0].mean, m.primitives[1].mean], 0)  # one cycle, 2L frames
+    out, lab = [], []
+    for arm_shift in (0, offset):
+        idx = (torch.arange(n_frames) + arm_shift) % (2 * L)
+        out.append(traj[idx])
+        lab.append((idx >= L).long())
+    return torch.stack(out, 1), torch.stack(lab, 1)
+
+
+def noisy(truth: torch.Tensor, std: float, seed: int, missing: float = 0.0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    obs = truth + std * torch.randn(truth.shape, generator=g)
+    if missing:
+        drop = torch.rand(truth.shape[:-2], generator=g) < missing
+        obs[drop] = float("nan")
+    return obs
+
+
+def rmse(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float(((a - b) ** 2).mean().sqrt())
+
+
+def test_smoke_shapes() -> None:
+    truth, _ = up_down_truth(20)
+    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64).track(
+        noisy(truth, 0.1, 0), truth[0]
+    )
+    assert isinstance(res, TrackResult)
+    assert res.angles.shape == (1, 20, 2, 4)
+    assert res.primitive_probs is not None and res.primitive_probs.shape == (1, 20, 2, 2)
+    assert torch.allclose(res.primitive_probs.sum(-1), torch.ones(1, 20, 2), atol=1e-5)
+    assert res.ess.shape == (1, 20) and res.degenerate.shape == (1, 20)
+    assert res.log_evidence.shape == (1,) and torch.isfinite(res.log_evidence).all()
+    assert res.keypoints is None  # the angle likelihood has no camera
+    assert len(res.segments) == 1 and len(res.segments[0]) == 2
+    assert res.n_frames == 20
+
+
+def test_batch_of_sequences(seed: int) -> None:
+    truth, _ = up_down_truth(30, offset=7)
+    truth2, _ = up_down_truth(30, offset=3)
+    obs = torch.stack([noisy(truth, 0.1, seed), noisy(truth2, 0.1, seed + 10)])
+    init = torch.stack([truth[0], truth2[0]])
+    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=128, seed=seed).track(
+        obs, init
+    )
+    assert res.angles.shape == (2, 30, 2, 4)
+    assert rmse(res.angles[0], truth) < 0.08
+    assert rmse(res.angles[1], truth2) < 0.08
+
+
+def test_same_seed_same_result() -> None:
+    truth, _ = up_down_truth(25)
+    obs = noisy(truth, 0.1, 0, missing=0.3)
+    a = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64, seed=5).track(obs, truth[0])
+    tr = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64, seed=5)
+    b = tr.track(obs, truth[0])
+    b2 = tr.track(obs, truth[0])  # the generator restarts at every call
+    c = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64, seed=6).track(obs, truth[0])
+    assert torch.equal(a.angles, b.angles) and torch.equal(b.angles, b2.angles)
+    assert torch.equal(a.primitive_probs, b.primitive_probs)  # type: ignore[arg-type]
+    assert not torch.equal(a.angles, c.angles)
+
+
+def test_mixture_beats_constant_velocity_and_segments(seed: int) -> None:
+    truth, labels = up_down_truth(90, offset=5)
+    obs = noisy(truth, 0.15, seed, missing=0.3)
+    kw: dict[str, Any] = {"n_particles": 256, "seed": seed}
+    mix = Tracker(up_down_model(), AngleLikelihood(0.15), **kw).track(obs, truth[0])
+    cv = Tracker(up_down_model(), AngleLikelihood(0.15), dynamics="constant_velocity", **kw).track(
+        obs, truth[0]
+    )
+    e_mix, e_cv = rmse(mix.angles[0], truth), rmse(cv.angles[0], truth)
+    assert e_mix < 0.7 * e_cv, (e_mix, e_cv)
+    assert cv.primitive_probs is None and cv.segments == [[[], []]]
+    # Fig. 6: the most probable primitive per frame matches the truth most of the time
+    best = mix.primitive_probs[0].argmax(-1)  # type: ignore[index]
+    assert float((best == labels).float().mean()) > 0.85
+    segs = mix.segments[0][0]
+    assert segs[0][0] == 0 and segs[-1][1] == 90
+    assert all(s[1] == n[0] for s, n in zip(segs, segs[1:]))
+    assert all(s[2] != n[2] for s, n in zip(segs, segs[1:]))
+
+
+class DeadFrames:
+    """Angle likelihood that rejects every particle of video 0 at some frames."""
+
+    observation_ndim = 2
+
+    def __init__(self, dead: set[int]) -> None:
+        self.inner = AngleLikelihood(0.1)
+        self.dead = dead
+        self.t = -1
+
+    def prepare(self, observations: torch.Tensor) -> torch.Tensor:
+        self.t += 1
+        return self.inner.prepare(observations)
+
+    def log_likelihood(self, angles: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
+        ll = self.inner.log_likelihood(angles, observation)
+        if self.t in self.dead:
+            ll[0] = -math.inf
+            ll[1, ::2] = float("nan")
+        return ll
+
+
+def test_degenerate_frames_are_flagged_and_recovered() -> None:
+    truth, _ = up_down_truth(30)
+    obs = torch.stack([noisy(truth, 0.1, 1), noisy(truth, 0.1, 2)])
+    res = Tracker(up_down_model(), DeadFrames({5, 6, 20}), n_particles=64).track(obs, truth[0])
+    flagged = res.degenerate[0].nonzero().flatten().tolist()
+    assert flagged == [5, 6, 20]
+    assert not res.degenerate[1].any()  # NaN on half the particles is not degenerate
+    assert torch.isfinite(res.angles).all() and torch.isfinite(res.log_evidence).all()
+    assert rmse(res.angles[0, 22:], truth[22:]) < 0.1
+
+
+class FakeImageLikelihood:
+    """Image-shaped likelihood: checks that frames flow through and appearance is fitted."""
+
+    def __init__(self) -> None:
+        self.body = ArmBody()
+        self.camera = Camera.fit_to_image(self.body, 24, 32)
+        self.fitted: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.distortion_seen: list[bool] = []
+
+    def fit_appearance(self, frame: torch.Tensor, angles: torch.Tensor) -> None:
+        self.fitted = (frame, angles)
+
+    def prepare(self, frames: torch.Tensor) -> torch.Tensor:
+        assert frames.shape[1:] == (3, 24, 32)
+        return frames.mean(dim=(1, 2, 3))
+
+    def log_likelihood(
+        self, angles: torch.Tensor, obs: torch.Tensor, distortion: bool = True
+    ) -> torch.Tensor:
+        self.distortion_seen.append(distortion)
+        return -((angles - obs.view(-1, 1, 1, 1)) ** 2).sum((-1, -2))
+
+
+def test_video_iterator_and_appearance() -> None:
+    frames = [torch.full((3, 24, 32), 0.1 * i) for i in range(6)]
+    lik = FakeImageLikelihood()
+    init = torch.zeros(2, 4)
+    res = Tracker(up_down_model(), lik, n_particles=32, distortion=False).track(iter(frames), init)
+    assert res.angles.shape == (1, 6, 2, 4)
+    assert res.keypoints is not None and res.keypoints.shape == (1, 6, 2, 3, 2)
+    assert lik.fitted is not None and lik.fitted[0].shape == (3, 24, 32)
+    assert torch.equal(lik.fitted[1], init)
+    assert set(lik.distortion_seen) == {False}
+    # uint8 video tensor (T, 3, H, W) works too and is scaled to [0, 1]
+    vid = (torch.stack(frames) * 255).clamp(0, 255).to(torch.uint8)
+    res2 = Tracker(up_down_model(), FakeImageLikelihood(), n_particles=32).track(vid, init)
+    assert res2.angles.shape == (1, 6, 2, 4)
+
+
+def test_bad_input() -> None:
+    truth, _ = up_down_truth(10)
+    tr = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=16)
+    with pytest.raises(ShapeError, match="init_angles"):
+        tr.track(truth, torch.zeros(3, 4))
+    bad = truth[0].clone()
+    bad[1, 1] = float("nan")
+    with pytest.raises(ValueRangeError, match="init_angles"):
+        tr.track(truth, bad)
+    with pytest.raises(ShapeError, match="B=3"):
+        tr.track(torch.stack([truth, truth]), torch.zeros(3, 2, 4))
+    with pytest.raises(ValueRangeError, match="no frames"):
+        tr.track(torch.zeros(0, 2, 4), torch.zeros(2, 4))
+    with pytest.raises(ValueRangeError, match="no frames"):
+        tr.track(iter([]), torch.zeros(2, 4))
+    with pytest.raises(ShapeError, match="dims"):
+        tr.track(torch.zeros(5), torch.zeros(2, 4))
+    with pytest.raises(ConfigError, match="dynamics"):
+        Tracker(up_down_model(), AngleLikelihood(0.1), dynamics="kalman").track(truth, truth[0])
+    with pytest.raises(ValueError, match="systematic"):
+        Tracker(up_down_model(), AngleLikelihood(0.1), resampling="nope").track(truth, truth[0])
+    with pytest.raises(ConfigError, match="n_particles"):
+        Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=0).track(truth, truth[0])
+    with pytest.raises(TorchballetError, match="no such file"):
+        tr.track("/nonexistent/video.mp4", torch.zeros(2, 4))
+
+
+def test_segments_from_probs() -> None:
+    p = torch.zeros(1, 5, 2, 3)
+    p[0, :, 0, 2] = 1
+    p[0, :2, 1, 0] = 1
+    p[0, 2:, 1, 1] = 1
+    assert segments_from_probs(p) == [[[(0, 5, 2)], [(0, 2, 0), (2, 5, 1)]]]

@@ -1,0 +1,474 @@
+"""Learning the motion model end to end: :func:`fit`, :func:`fit_clips` and an estimator.
+
+The pipeline of the paper's Section 3: fuzzy C-means pose symbols
+(:func:`~torchballet.learn.quantize.symbolize`), the MDL vocabulary
+(:func:`~torchballet.learn.vocabulary.mdl_vocabulary`), word instances and static
+primitives (:func:`~torchballet.learn.refine.initial_segments`), segmental K-means
+(:func:`~torchballet.learn.refine.refine_segments`), then per-primitive dynamics,
+transitions and durations (:mod:`torchballet.learn.dynamics`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from sklearn.base import BaseEstimator
+
+from torchballet._checks import as_float_tensor
+from torchballet.data.clip import MotionClip
+from torchballet.errors import ConfigError, NotFittedError, ShapeError, ValueRangeError
+from torchballet.learn.dynamics import (
+    duration_stats,
+    fit_linear_dynamics,
+    fit_static_dynamics,
+    transition_matrix,
+)
+from torchballet.learn.model import MotionModel, Primitive
+from torchballet.learn.quantize import symbolize
+from torchballet.learn.refine import (
+    initial_segments,
+    refine_segments,
+    resample_segments,
+    warped_residuals,
+)
+from torchballet.learn.vocabulary import mdl_vocabulary
+
+__all__ = [
+    "FitConfig",
+    "fit",
+    "fit_clips",
+    "MotionModelEstimator",
+    "boundaries_of",
+    "boundary_scores",
+    "frame_accuracy",
+    "frame_labels",
+]
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Options of :func:`fit` (all keyword arguments of :func:`fit` override these).
+
+    Attributes:
+        n_clusters: fuzzy C-means clusters before merging (paper: 30).
+        n_symbols: pose symbols after merging (paper: 21).
+        min_dwell: shortest symbol run in frames (anti-chatter).
+        screening: screen candidate words in the MDL search.
+        static_min_s: a run at a word boundary longer than this (seconds) becomes a
+            static primitive (paper: 0.5 s).
+        trim_static: trim each static instance to its held core before refining
+            (see :func:`~torchballet.learn.refine.initial_segments`).
+        alpha: weight of the total mean-trajectory length in the energy ``E`` (eq. 1).
+        beta: weight of the number of segments in ``E`` (radians^2 per segment).
+        window: frames a boundary may move per segmental K-means iteration.
+        max_iter: segmental K-means iterations at most.
+        min_length: shortest segment in frames.
+        ridge: pull of each dynamics matrix ``A`` towards ``I``.
+        noise_floor: standard deviation added to every noise factor ``B`` (radians).
+        static_rho: mean reversion ``A = rho I`` of static primitives.
+        smoothing: additive pseudo-count of the transition matrix.
+        seed: seed of the FCM initialisation when no generator is given.
+    """
+
+    n_clusters: int = 30
+    n_symbols: int = 21
+    min_dwell: int = 3
+    screening: bool = True
+    static_min_s: float = 0.5
+    trim_static: bool = True
+    alpha: float = 0.01
+    beta: float = 0.1
+    window: int = 4
+    max_iter: int = 20
+    min_length: int = 3
+    ridge: float = 1e-2
+    noise_floor: float = 1e-3
+    static_rho: float = 0.9
+    smoothing: float = 0.1
+    seed: int = 0
+
+
+def _check_sequences(sequences: Any, min_frames: int) -> list[torch.Tensor]:
+    if isinstance(sequences, torch.Tensor) and sequences.dim() == 2:
+        sequences = [sequences]
+    try:
+        items = list(sequences)
+    except TypeError as exc:
+        raise ShapeError(
+            f"sequences must be a list of (T, J) arrays, got {type(sequences).__name__}"
+        ) from exc
+    if not items:
+        raise ConfigError("no sequences given: fit needs at least one (T, J) sequence")
+    out: list[torch.Tensor] = []
+    j0: int | None = None
+    for i, x in enumerate(items):
+        t = as_float_tensor(x, f"sequences[{i}]").to(torch.float32)
+        if t.dim() != 2:
+            raise ShapeError(f"sequences[{i}] must have shape (T, J), got {tuple(t.shape)}")
+        if j0 is None:
+            j0 = int(t.shape[1])
+        elif int(t.shape[1]) != j0:
+            raise ShapeError(
+                f"all sequences need the same J: sequences[0] has J={j0}, "
+                f"sequences[{i}] has J={int(t.shape[1])}"
+            )
+        bad = ~torch.isfinite(t)
+        if bool(bad.any()):
+            frame, joint = torch.nonzero(bad)[0].tolist()
+            raise ValueRangeError(
+                f"sequences[{i}] has a NaN or infinite value at frame {frame}, joint {joint}"
+            )
+        if t.shape[0] < min_frames:
+            raise ValueRangeError(
+                f"sequences[{i}] has {int(t.shape[0])} frames; at least {min_frames} are needed"
+            )
+        out.append(t)
+    return out
+
+
+def fit(
+    sequences: Sequence[Any],
+    fps: float = 25.0,
+    *,
+    config: FitConfig | None = None,
+    generator: torch.Generator | None = None,
+    **options: Any,
+) -> MotionModel:
+    """Learn a :class:`MotionModel` from joint-angle sequences.
+
+    Args:
+        sequences: one arm per sequence, each array-like of shape :math:`(T, J)`
+            (the two arms of a clip enter as two sequences, the left arm mirrored).
+        fps: frame rate of the data.
+        config: base options; keyword ``options`` (fields of :class:`FitConfig`)
+            override it.
+        generator: randomness of the FCM seeding; ``None`` uses ``config.seed``.
+        **options: any :class:`FitConfig` field, e.g. ``n_symbols=12``.
+
+    Returns:
+        The fitted model; ``model.segments`` holds the training segmentation.
+
+    Raises:
+        ConfigError: no sequences, an unknown option or an invalid value.
+        ShapeError: a sequence is not 2-D or the ``J`` differ.
+        ValueRangeError: NaN/inf (names sequence and frame) or a too short sequence.
+
+    Example:
+        >>> t = torch.linspace(0, 6.28, 200)
+        >>> x = torch.stack([t.sin(), t.cos(), 0 * t, t.sin() ** 2], 1)
+        >>> model = fit([x, x], fps=25.0, n_clusters=8, n_symbols=4)
+        >>> model.transitions.shape[0] == model.n_primitives
+        True
+    """
+    cfg = config or FitConfig()
+    names = {f.name for f in dataclasses.fields(FitConfig)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise ConfigError(f"unknown fit option(s) {unknown}; valid: {sorted(names)}")
+    cfg = dataclasses.replace(cfg, **options)
+    if not fps > 0:
+        raise ConfigError(f"fps must be positive, got {fps}")
+    seqs = _check_sequences(sequences, min_frames=max(2 * cfg.min_dwell, 2 * cfg.min_length, 4))
+    gen = generator if generator is not None else torch.Generator().manual_seed(cfg.seed)
+
+    # Section 3.1-3.2: symbols and the MDL vocabulary.
+    sym = symbolize(
+        seqs,
+        n_clusters=cfg.n_clusters,
+        n_symbols=cfg.n_symbols,
+        min_dwell=cfg.min_dwell,
+        generator=gen,
+    )
+    voc = mdl_vocabulary(sym.sentences, screening=cfg.screening)
+    lens = [int(x.shape[0]) for x in seqs]
+    init = initial_segments(
+        sym.runs,
+        sym.sentences,
+        voc.parses,
+        lens,
+        fps,
+        static_min_s=cfg.static_min_s,
+        sequences=seqs if cfg.trim_static else None,
+    )
+    k_n = len(init.names)
+    # Section 3.3: segmental K-means in the continuous domain (eq. 1).
+    ref = refine_segments(
+        seqs,
+        init.segments,
+        k_n,
+        alpha=cfg.alpha,
+        beta=cfg.beta,
+        window=cfg.window,
+        max_iter=cfg.max_iter,
+        min_length=cfg.min_length,
+        static=[kind == "static" for kind in init.kinds],
+    )
+    data = torch.cat([x.to(torch.float64) for x in seqs])
+    offsets = np.cumsum([0] + lens[:-1]).tolist()
+    starts = torch.tensor([o + s for segs, o in zip(ref.segments, offsets) for s, _, _ in segs])
+    durs = torch.tensor([e - s for segs in ref.segments for s, e, _ in segs])
+    labels = torch.tensor([k for segs in ref.segments for _, _, k in segs])
+    ml = torch.tensor([int(m.shape[0]) for m in ref.means])
+    # Section 3.4: dynamics per primitive on length-normalised instances.
+    inst, mask = resample_segments(data, starts, durs, ml[labels])
+    d_mean, d_std, s_std = duration_stats(durs, labels, ml)
+    prims: list[Primitive] = []
+    for k in range(k_n):  # K is a handful
+        sel = labels == k
+        if init.kinds[k] == "static":
+            dyn = fit_static_dynamics(
+                inst[sel], mask[sel], rho=cfg.static_rho, noise_floor=cfg.noise_floor
+            )
+        else:
+            dyn = fit_linear_dynamics(
+                inst[sel], mask[sel], ridge=cfg.ridge, noise_floor=cfg.noise_floor
+            )
+        dk = durs[sel]
+        prims.append(
+            Primitive(
+                name=init.names[k],
+                kind="static" if init.kinds[k] == "static" else "dynamic",
+                mean=ref.means[k].to(torch.float32),
+                A=dyn.A.to(torch.float32),
+                D=dyn.D.to(torch.float32),
+                B=dyn.B.to(torch.float32),
+                duration_mean=float(d_mean[k]),
+                duration_std=float(d_std[k]),
+                speed_std=float(s_std[k]),
+                duration_min=max(2, int(0.5 * int(dk.min()))),
+                duration_max=int(np.ceil(1.5 * int(dk.max()))),
+            )
+        )
+    trans, init_p = transition_matrix(
+        [[k for _, _, k in segs] for segs in ref.segments], k_n, smoothing=cfg.smoothing
+    )
+    means_pad = torch.stack(
+        [torch.cat([m, m[-1:].expand(int(ml.max()) - m.shape[0], -1)]) for m in ref.means]
+    ).to(torch.float64)
+    res = warped_residuals(data, starts, durs, labels, means_pad, ml)
+    noise_var = max(float(res.sum()) / (data.shape[0] * data.shape[1]), 1e-6)
+    return MotionModel(
+        primitives=prims,
+        transitions=trans.to(torch.float32),
+        initial=init_p.to(torch.float32),
+        fps=float(fps),
+        segments=ref.segments,
+        symbol_centers=sym.centers.to(torch.float32),
+        vocabulary=list(voc.words),
+        sentences=list(sym.sentences),
+        energies=list(ref.energies),
+        noise_var=noise_var,
+        segment_penalty=cfg.beta / (2 * noise_var),
+    )
+
+
+def fit_clips(clips: Sequence[MotionClip], **options: Any) -> MotionModel:
+    """Learn from clips: each clip's right and left arm enter as two sequences.
+
+    Args:
+        clips: the training clips, angles :math:`(T, A=2, J)`; clips at another
+            frame rate than the first are resampled to it.
+        **options: passed to :func:`fit` (``config``, ``generator`` or
+            :class:`FitConfig` fields).
+
+    Returns:
+        The fitted model; ``model.segments[2 * i + a]`` is clip ``i``, arm ``a``.
+
+    Raises:
+        ConfigError: when no clips are given.
+    """
+    clips = list(clips)
+    if not clips:
+        raise ConfigError("no clips given: fit_clips needs at least one MotionClip")
+    fps = float(clips[0].fps)
+    seqs: list[torch.Tensor] = []
+    for c in clips:
+        cc = c if abs(c.fps - fps) < 1e-9 else c.resample(fps)
+        seqs.extend([cc.angles[:, 0], cc.angles[:, 1]])
+    return fit(seqs, fps, **options)
+
+
+class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
+    """scikit-learn style wrapper of :func:`fit`.
+
+    Args:
+        n_clusters: see :class:`FitConfig`.
+        n_symbols: see :class:`FitConfig`.
+        min_dwell: see :class:`FitConfig`.
+        static_min_s: see :class:`FitConfig`.
+        alpha: see :class:`FitConfig`.
+        beta: see :class:`FitConfig`.
+        window: see :class:`FitConfig`.
+        max_iter: see :class:`FitConfig`.
+        fps: frame rate of the data passed to :meth:`fit`.
+        random_state: seed of the FCM initialisation; ``None`` draws a fresh one.
+
+    Attributes:
+        model_: the fitted :class:`MotionModel` (after :meth:`fit`).
+        n_primitives_: ``K``.
+        vocabulary_: the MDL words.
+    """
+
+    def __init__(
+        self,
+        n_clusters: int = 30,
+        n_symbols: int = 21,
+        min_dwell: int = 3,
+        static_min_s: float = 0.5,
+        alpha: float = 0.01,
+        beta: float = 0.1,
+        window: int = 4,
+        max_iter: int = 20,
+        fps: float = 25.0,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_clusters = n_clusters
+        self.n_symbols = n_symbols
+        self.min_dwell = min_dwell
+        self.static_min_s = static_min_s
+        self.alpha = alpha
+        self.beta = beta
+        self.window = window
+        self.max_iter = max_iter
+        self.fps = fps
+        self.random_state = random_state
+
+    def fit(self, X: Sequence[Any], y: Any = None) -> MotionModelEstimator:
+        """Fit on ``X``, a list of array-likes of shape ``(n_frames, n_joints)``.
+
+        Args:
+            X: the training sequences, each :math:`(T, J)`.
+            y: ignored.
+
+        Returns:
+            ``self``.
+        """
+        seed = self.random_state
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % (2**63))
+        self.model_ = fit(
+            X,
+            self.fps,
+            n_clusters=self.n_clusters,
+            n_symbols=self.n_symbols,
+            min_dwell=self.min_dwell,
+            static_min_s=self.static_min_s,
+            alpha=self.alpha,
+            beta=self.beta,
+            window=self.window,
+            max_iter=self.max_iter,
+            seed=int(seed),
+        )
+        self.n_primitives_ = self.model_.n_primitives
+        self.vocabulary_ = list(self.model_.vocabulary)
+        return self
+
+    def predict(self, X: Sequence[Any]) -> list[list[tuple[int, int, int]]]:
+        """Segment each sequence of ``X`` with the fitted model.
+
+        Args:
+            X: sequences, each array-like of shape :math:`(T, J)`.
+
+        Returns:
+            Per sequence a list of ``(start, end, k)``.
+
+        Raises:
+            NotFittedError: before :meth:`fit`.
+        """
+        if not hasattr(self, "model_"):
+            raise NotFittedError("MotionModelEstimator is not fitted: call fit(X) first")
+        seqs = _check_sequences(X, min_frames=1)
+        return [self.model_.segment(x) for x in seqs]
+
+
+def boundaries_of(segments: Sequence[tuple[int, int, Any]]) -> list[int]:
+    """Interior boundaries (start frames of every segment but the first)."""
+    return [int(s) for s, _, _ in list(segments)[1:]]
+
+
+def boundary_scores(
+    predicted: Sequence[int],
+    true: Sequence[int],
+    *,
+    tolerance: int | None = 4,
+    windows: Sequence[tuple[int, int]] | None = None,
+) -> dict[str, float]:
+    """Boundary precision, recall and F1 with a one-to-one matching.
+
+    A predicted boundary ``p`` may match a true boundary ``b`` when
+    ``|p - b| <= tolerance`` or, with ``windows``, when ``lo <= p <= hi`` for the
+    true boundary's window; the matching maximises the number of matches (then
+    minimises the total distance) by the Hungarian algorithm.
+
+    Args:
+        predicted: predicted boundary frames.
+        true: true boundary frames.
+        tolerance: frames either side (ignored when ``windows`` is given).
+        windows: per true boundary its ``(lo, hi)`` frame window, inclusive.
+
+    Returns:
+        ``{"precision", "recall", "f1", "matched", "n_pred", "n_true"}``.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    p = np.asarray(list(predicted), dtype=np.float64)
+    b = np.asarray(list(true), dtype=np.float64)
+    matched = 0
+    if p.size and b.size:
+        dist = np.abs(p[:, None] - b[None, :])
+        if windows is not None:
+            w = np.asarray(list(windows), dtype=np.float64).reshape(-1, 2)
+            ok = (p[:, None] >= w[None, :, 0]) & (p[:, None] <= w[None, :, 1])
+        else:
+            ok = dist <= (tolerance if tolerance is not None else 0)
+        big = 1e6
+        cost = np.where(ok, dist / (dist.max() + 1.0), big)
+        rows, cols = linear_sum_assignment(cost)
+        matched = int(ok[rows, cols].sum())
+    prec = matched / p.size if p.size else 0.0
+    rec = matched / b.size if b.size else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec > 0 else 0.0
+    return {
+        "precision": prec,
+        "recall": rec,
+        "f1": f1,
+        "matched": float(matched),
+        "n_pred": float(p.size),
+        "n_true": float(b.size),
+    }
+
+
+def frame_accuracy(predicted: Sequence[Sequence[int]], true: Sequence[Sequence[str]]) -> float:
+    """Frame labelling accuracy after the best one-to-one map of primitives to labels.
+
+    Args:
+        predicted: per sequence the primitive index of every frame.
+        true: per sequence the true label of every frame (same lengths).
+
+    Returns:
+        Fraction of frames whose mapped primitive equals the true label (Hungarian
+        matching on the pooled confusion matrix; unmatched primitives count wrong).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    pk = np.concatenate([np.asarray(list(x), dtype=np.int64) for x in predicted])
+    names = sorted({lab for seq in true for lab in seq})
+    index = {n: i for i, n in enumerate(names)}
+    tk = np.concatenate([np.asarray([index[lab] for lab in seq], dtype=np.int64) for seq in true])
+    conf = np.zeros((int(pk.max()) + 1, len(names)))
+    np.add.at(conf, (pk, tk), 1.0)
+    rows, cols = linear_sum_assignment(-conf)
+    return float(conf[rows, cols].sum() / max(1, pk.size))
+
+
+def frame_labels(segments: Sequence[tuple[int, int, int]], n_frames: int) -> list[int]:
+    """Per-frame primitive index from ``(start, end, k)`` segments."""
+    out = [-1] * n_frames
+    for s, e, k in segments:
+        out[s:e] = [int(k)] * (e - s)
+    return out

@@ -1,0 +1,503 @@
+"""Poses to symbols: fuzzy C-means, merging to a uniform resolution, anti-chatter.
+
+The first step of learning (Zhao, Wang & Shum, Sec. 3.1): every frame's joint
+angles are quantised into one of a few pose *symbols*, so that a mocap sequence
+becomes a *sentence* over an alphabet of about 21 letters.
+
+Method, in three stages:
+
+1. **Fuzzy C-means** (:func:`fuzzy_cmeans`) over all frames of all sequences with
+   ``n_clusters`` clusters (more than wanted), seeded k-means++ style from an
+   explicit :class:`torch.Generator`.
+2. **Merging** (:func:`merge_clusters`): the closest pair of centres is merged,
+   their new centre being the mean weighted by the clusters' total membership
+   ``sum_n u_nk^m``, and their memberships added, until ``n_symbols`` remain or
+   the closest pair is farther apart than ``merge_distance``.  Merging the closest
+   pair first evens out the resolution: dense regions of pose space, which FCM
+   over-splits, lose clusters first.  A few FCM iterations from the merged centres
+   then make centres and memberships consistent again.
+3. **Anti-chatter** (:func:`smooth_labels`): a pose held near a boundary between
+   two clusters, plus mocap noise, would flip between them ("pdpdpd") and break
+   repeated words.  Two rules fix that:
+
+   * *hysteresis* on the fuzzy memberships: the label of frame ``t`` switches from
+     the current symbol ``a`` to the best symbol ``b`` only when
+     ``u_tb > u_ta + margin``;
+   * *minimum dwell*: a run shorter than ``min_dwell`` frames is absorbed into the
+     neighbouring run whose symbol has the larger mean membership over the short
+     run's frames (shortest run first, repeated until every run is long enough or
+     the sequence is a single run).
+
+Letters: symbol ``i`` is ``SYMBOLS[i]`` with ``SYMBOLS = "a..zA..Z0..9"`` (62 at
+most).  Symbols are numbered by their first appearance in the sequences, so the
+first sequence starts with ``"a"``.
+"""
+
+from __future__ import annotations
+
+import string
+from dataclasses import dataclass, field
+
+import torch
+
+from torchballet._checks import as_float_tensor
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+
+__all__ = [
+    "SYMBOLS",
+    "FCMResult",
+    "Symbolization",
+    "fcm_init",
+    "fuzzy_cmeans",
+    "fcm_memberships",
+    "merge_clusters",
+    "smooth_labels",
+    "labels_to_runs",
+    "symbolize",
+]
+
+#: The letters used for symbols: symbol ``i`` is ``SYMBOLS[i]``.
+SYMBOLS: str = string.ascii_lowercase + string.ascii_uppercase + string.digits
+
+
+@dataclass(frozen=True)
+class FCMResult:
+    """Result of :func:`fuzzy_cmeans`.
+
+    Attributes:
+        centers: cluster centres, shape :math:`(C, J)`.
+        memberships: fuzzy memberships, rows sum to 1, shape :math:`(N, C)`.
+        n_iter: number of iterations run.
+        objective: final objective ``sum_nk u_nk^m ||x_n - c_k||^2``.
+        objective_history: the objective after every iteration (non-increasing).
+    """
+
+    centers: torch.Tensor
+    memberships: torch.Tensor
+    n_iter: int
+    objective: float
+    objective_history: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Symbolization:
+    """Result of :func:`symbolize`.
+
+    Attributes:
+        centers: the ``C`` final symbol centres, shape :math:`(C, J)`.
+        labels: per sequence the symbol of every frame after anti-chatter, long
+            tensors of shape :math:`(T,)`.
+        sentences: per sequence its sentence, repeats collapsed; symbol ``i`` is
+            the letter ``SYMBOLS[i]``.
+        runs: per sequence one ``(start, end_exclusive, symbol)`` per letter of
+            its sentence.
+        memberships: per sequence the fuzzy memberships of its frames in the final
+            symbols, shape :math:`(T, C)`.
+    """
+
+    centers: torch.Tensor
+    labels: list[torch.Tensor]
+    sentences: list[str]
+    runs: list[list[tuple[int, int, int]]]
+    memberships: list[torch.Tensor] = field(default_factory=list)
+
+
+def _sq_dists(X: torch.Tensor, centers: torch.Tensor) -> torch.Tensor:
+    """Squared distances ``(N, C)`` between rows of ``X`` and ``centers``."""
+    return (X[:, None, :] - centers[None, :, :]).pow(2).sum(-1)
+
+
+def fcm_init(X: torch.Tensor, n_clusters: int, *, generator: torch.Generator | None = None) -> torch.Tensor:
+    """K-means++ seeding of the centres.
+
+    Args:
+        X: data, shape :math:`(N, J)`.
+        n_clusters: number of centres ``C`` (``C <= N``).
+        generator: source of randomness; ``None`` uses a generator seeded with 0.
+
+    Returns:
+        Initial centres, rows of ``X``, shape :math:`(C, J)`.
+
+    Example:
+        >>> fcm_init(torch.randn(50, 4), 3, generator=torch.Generator().manual_seed(0)).shape
+        torch.Size([3, 4])
+    """
+    gen = generator if generator is not None else torch.Generator().manual_seed(0)
+    n = X.shape[0]
+    first = int(torch.randint(n, (1,), generator=gen))
+    idx = [first]
+    d2 = _sq_dists(X, X[first : first + 1])[:, 0]
+    for _ in range(1, n_clusters):
+        total = float(d2.sum())
+        if total <= 0.0:  # all remaining points coincide with a centre: pick any unused row
+            used = torch.zeros(n, dtype=torch.bool)
+            used[idx] = True
+            nxt = int(torch.nonzero(~used)[0])
+        else:
+            nxt = int(torch.multinomial(d2 / total, 1, generator=gen))
+        idx.append(nxt)
+        d2 = torch.minimum(d2, _sq_dists(X, X[nxt : nxt + 1])[:, 0])
+    return X[idx].clone()
+
+
+def fcm_memberships(X: torch.Tensor, centers: torch.Tensor, m: float = 2.0) -> torch.Tensor:
+    """Fuzzy C-means memberships of points in given centres.
+
+    ``u_nk = 1 / sum_j (d_nk / d_nj)^(2 / (m - 1))``; a point on a centre gets
+    membership 1 there (shared equally between coinciding centres).
+
+    Args:
+        X: points, shape :math:`(N, J)`.
+        centers: centres, shape :math:`(C, J)`.
+        m: fuzzifier, ``> 1``.
+
+    Returns:
+        Memberships, rows summing to 1, shape :math:`(N, C)`.
+    """
+    d2 = _sq_dists(X, centers)
+    # u_nk proportional to d2_nk^(-1/(m-1)); computed in log space for stability.
+    zero = d2 <= 1e-300
+    logw = -torch.log(d2.clamp_min(1e-300)) / (m - 1.0)
+    u = torch.softmax(logw, dim=1)
+    has_zero = zero.any(dim=1)
+    if bool(has_zero.any()):
+        z = zero[has_zero].to(u.dtype)
+        u[has_zero] = z / z.sum(dim=1, keepdim=True)
+    return u
+
+
+def _objective(X: torch.Tensor, centers: torch.Tensor, u: torch.Tensor, m: float) -> float:
+    return float((u.pow(m) * _sq_dists(X, centers)).sum())
+
+
+def fuzzy_cmeans(
+    X: torch.Tensor,
+    n_clusters: int,
+    *,
+    m: float = 2.0,
+    max_iter: int = 300,
+    tol: float = 1e-5,
+    generator: torch.Generator | None = None,
+    init: torch.Tensor | None = None,
+) -> FCMResult:
+    """Fuzzy C-means clustering (Bezdek's alternating optimisation).
+
+    Each iteration computes memberships from the centres, then centres
+    ``c_k = sum_n u_nk^m x_n / sum_n u_nk^m``; it stops when no centre moves more
+    than ``tol`` (max absolute coordinate change) or after ``max_iter`` iterations.
+    The returned memberships are those of the returned centres.
+
+    Args:
+        X: data, shape :math:`(N, J)`.
+        n_clusters: number of clusters ``C``, ``1 <= C <= N``.
+        m: fuzzifier, ``> 1``.
+        max_iter: maximum number of iterations, ``>= 1``.
+        tol: convergence tolerance on the centre change.
+        generator: randomness for the k-means++ seeding (ignored when ``init`` is
+            given); ``None`` uses a generator seeded with 0.
+        init: optional initial centres, shape :math:`(C, J)`.
+
+    Returns:
+        :class:`FCMResult` with centres :math:`(C, J)` and memberships :math:`(N, C)`
+        in the dtype of ``X`` (float32 for integer input).
+
+    Raises:
+        ShapeError: ``X`` is not 2-D or ``init`` has the wrong shape.
+        ValueRangeError: ``X`` has NaN or infinite values.
+        ConfigError: invalid ``n_clusters``, ``m``, ``max_iter`` or ``tol``.
+
+    Example:
+        >>> X = torch.cat([torch.zeros(20, 2), torch.ones(20, 2)]) + 0.01 * torch.randn(40, 2)
+        >>> res = fuzzy_cmeans(X, 2, generator=torch.Generator().manual_seed(0))
+        >>> res.centers.shape, res.memberships.shape
+        (torch.Size([2, 2]), torch.Size([40, 2]))
+    """
+    X = as_float_tensor(X, "X")
+    if X.dim() != 2:
+        raise ShapeError(f"X must have shape (N, J), got {tuple(X.shape)}")
+    n = X.shape[0]
+    if not isinstance(n_clusters, int) or not 1 <= n_clusters <= n:
+        raise ConfigError(f"n_clusters must be an int in [1, N={n}], got {n_clusters!r}")
+    if not m > 1.0:
+        raise ConfigError(f"fuzzifier m must be > 1, got {m}")
+    if max_iter < 1:
+        raise ConfigError(f"max_iter must be >= 1, got {max_iter}")
+    if not tol >= 0.0:
+        raise ConfigError(f"tol must be >= 0, got {tol}")
+    bad = ~torch.isfinite(X)
+    if bool(bad.any()):
+        row = int(torch.nonzero(bad)[0, 0])
+        raise ValueRangeError(f"X has a NaN or infinite value in row {row}")
+    out_dtype = X.dtype
+    Xd = X.to(torch.float64)
+    if init is None:
+        centers = fcm_init(Xd, n_clusters, generator=generator)
+    else:
+        init = as_float_tensor(init, "init")
+        if tuple(init.shape) != (n_clusters, X.shape[1]):
+            raise ShapeError(
+                f"init must have shape (C={n_clusters}, J={X.shape[1]}), got {tuple(init.shape)}"
+            )
+        centers = init.to(torch.float64).clone()
+    history: list[float] = []
+    n_iter = 0
+    for n_iter in range(1, max_iter + 1):  # noqa: B007 - loop over iterations, not data
+        u = fcm_memberships(Xd, centers, m)
+        w = u.pow(m)
+        new = (w.T @ Xd) / w.sum(0).clamp_min(1e-300)[:, None]
+        history.append(_objective(Xd, new, u, m))
+        shift = float((new - centers).abs().max())
+        centers = new
+        if shift <= tol:
+            break
+    u = fcm_memberships(Xd, centers, m)
+    obj = _objective(Xd, centers, u, m)
+    history.append(obj)
+    return FCMResult(
+        centers=centers.to(out_dtype),
+        memberships=u.to(out_dtype),
+        n_iter=n_iter,
+        objective=obj,
+        objective_history=tuple(history),
+    )
+
+
+def merge_clusters(
+    centers: torch.Tensor,
+    memberships: torch.Tensor,
+    n_symbols: int,
+    *,
+    m: float = 2.0,
+    merge_distance: float | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Merge the closest pair of centres until ``n_symbols`` remain.
+
+    The merged centre is the mean of the two weighted by ``sum_n u_nk^m``; the
+    merged membership is the sum of the two.  Merging stops early when the closest
+    pair is farther apart than ``merge_distance`` (if given).
+
+    Args:
+        centers: centres, shape :math:`(C, J)`.
+        memberships: memberships, shape :math:`(N, C)`.
+        n_symbols: target number of centres (``>= 1``).
+        m: fuzzifier used for the weights.
+        merge_distance: optional Euclidean distance above which no pair is merged.
+
+    Returns:
+        ``(centers, memberships)`` with shapes :math:`(C', J)` and :math:`(N, C')`,
+        ``n_symbols <= C' <= C``.
+    """
+    c = centers.to(torch.float64).clone()
+    u = memberships.to(torch.float64).clone()
+    weight = u.pow(m).sum(0)
+    while c.shape[0] > max(n_symbols, 1):
+        d = torch.cdist(c, c)
+        d.fill_diagonal_(float("inf"))
+        flat = int(torch.argmin(d))
+        i, j = divmod(flat, c.shape[0])
+        if merge_distance is not None and float(d[i, j]) > merge_distance:
+            break
+        i, j = min(i, j), max(i, j)
+        wi, wj = weight[i], weight[j]
+        tot = (wi + wj).clamp_min(1e-300)
+        c[i] = (wi * c[i] + wj * c[j]) / tot
+        u[:, i] = u[:, i] + u[:, j]
+        weight[i] = wi + wj
+        keep = torch.ones(c.shape[0], dtype=torch.bool)
+        keep[j] = False
+        c, u, weight = c[keep], u[:, keep], weight[keep]
+    return c.to(centers.dtype), u.to(memberships.dtype)
+
+
+def labels_to_runs(labels: torch.Tensor) -> list[tuple[int, int, int]]:
+    """Runs of equal labels.
+
+    Args:
+        labels: symbol per frame, long tensor of shape :math:`(T,)`.
+
+    Returns:
+        One ``(start, end_exclusive, symbol)`` per maximal run.
+    """
+    seq = labels.tolist()
+    runs: list[tuple[int, int, int]] = []
+    start = 0
+    for t in range(1, len(seq) + 1):
+        if t == len(seq) or seq[t] != seq[start]:
+            runs.append((start, t, int(seq[start])))
+            start = t
+    return runs
+
+
+def smooth_labels(memberships: torch.Tensor, *, margin: float = 0.1, min_dwell: int = 3) -> torch.Tensor:
+    """Anti-chatter labelling of one sequence: hysteresis, then minimum dwell.
+
+    Args:
+        memberships: fuzzy memberships of the frames, shape :math:`(T, C)`.
+        margin: the label switches from ``a`` to ``b`` only when
+            ``u_tb > u_ta + margin``.
+        min_dwell: runs shorter than this many frames are absorbed into the
+            neighbour with the larger mean membership over the run.
+
+    Returns:
+        Labels, long tensor of shape :math:`(T,)`.
+    """
+    u = memberships.to(torch.float64)
+    T = u.shape[0]
+    best = torch.argmax(u, dim=1).tolist()
+    rows = u.tolist()
+    labels = [0] * T
+    cur = best[0]
+    for t in range(T):  # loop over frames (time)
+        b = best[t]
+        if b != cur and rows[t][b] > rows[t][cur] + margin:
+            cur = b
+        labels[t] = cur
+    runs = [list(r) for r in labels_to_runs(torch.tensor(labels, dtype=torch.long))]
+    # Minimum dwell: absorb the shortest too-short run into its better neighbour.
+    while len(runs) > 1:
+        lengths = [r[1] - r[0] for r in runs]
+        k = min(range(len(runs)), key=lambda i: (lengths[i], i))
+        if lengths[k] >= min_dwell:
+            break
+        s, e, _ = runs[k]
+        cands = [i for i in (k - 1, k + 1) if 0 <= i < len(runs)]
+        score = {i: float(u[s:e, runs[i][2]].mean()) for i in cands}
+        tgt = max(cands, key=lambda i: (score[i], -i))
+        if tgt < k:
+            runs[tgt][1] = e
+        else:
+            runs[tgt][0] = s
+        del runs[k]
+        merged: list[list[int]] = []
+        for r in runs:  # coalesce neighbours that now share a symbol
+            if merged and merged[-1][2] == r[2]:
+                merged[-1][1] = r[1]
+            else:
+                merged.append(r)
+        runs = merged
+    out = torch.empty(T, dtype=torch.long)
+    for s, e, sym in runs:
+        out[s:e] = sym
+    return out
+
+
+def _check_sequences(sequences: object, min_frames: int) -> list[torch.Tensor]:
+    if not isinstance(sequences, (list, tuple)) or len(sequences) == 0:
+        raise ConfigError("symbolize needs a non-empty list of sequences, each a (T, J) tensor")
+    out: list[torch.Tensor] = []
+    J: int | None = None
+    for i, s in enumerate(sequences):
+        x = as_float_tensor(s, f"sequences[{i}]")
+        if x.dim() != 2:
+            raise ShapeError(f"sequences[{i}] must have shape (T, J), got {tuple(x.shape)}")
+        if J is None:
+            J = int(x.shape[1])
+        elif x.shape[1] != J:
+            raise ShapeError(
+                f"all sequences must have the same J: sequences[0] has J={J}, "
+                f"sequences[{i}] has J={x.shape[1]}"
+            )
+        if x.shape[0] < min_frames:
+            raise ValueRangeError(
+                f"sequences[{i}] has {x.shape[0]} frames; at least {min_frames} "
+                f"(min_dwell) are needed to quantise it"
+            )
+        bad = ~torch.isfinite(x)
+        if bool(bad.any()):
+            frame = int(torch.nonzero(bad)[0, 0])
+            raise ValueRangeError(f"sequences[{i}] has a NaN or infinite value at frame {frame}")
+        out.append(x)
+    return out
+
+
+def symbolize(
+    sequences: list[torch.Tensor],
+    *,
+    n_clusters: int = 30,
+    n_symbols: int = 21,
+    min_dwell: int = 3,
+    margin: float = 0.1,
+    m: float = 2.0,
+    merge_distance: float | None = None,
+    refine_iter: int = 20,
+    generator: torch.Generator | None = None,
+) -> Symbolization:
+    """Quantise pose sequences into symbol sentences (FCM, merging, anti-chatter).
+
+    Args:
+        sequences: pose sequences, each of shape :math:`(T, J)` (same ``J``).
+        n_clusters: number of FCM clusters before merging (reduced to the number of
+            frames when there are fewer).
+        n_symbols: number of symbols after merging, ``2 <= n_symbols <= 62``.
+        min_dwell: minimum run length in frames (see :func:`smooth_labels`); also
+            the minimum length of a sequence.
+        margin: hysteresis margin on the memberships.
+        m: fuzzifier.
+        merge_distance: optional distance above which clusters are not merged (then
+            more than ``n_symbols`` may remain, at most 62).
+        refine_iter: FCM iterations run from the merged centres (0 to skip).
+        generator: randomness for the FCM seeding; ``None`` uses seed 0.
+
+    Returns:
+        :class:`Symbolization`.
+
+    Raises:
+        ConfigError: no sequences or invalid options.
+        ShapeError: a sequence is not 2-D or the ``J`` differ.
+        ValueRangeError: NaN/inf frame (names sequence and frame) or a sequence
+            shorter than ``min_dwell`` frames.
+
+    Example:
+        >>> seqs = [torch.linspace(0, 1, 40)[:, None].repeat(1, 4)]
+        >>> sym = symbolize(seqs, n_clusters=6, n_symbols=3)
+        >>> sym.centers.shape, sym.sentences
+        (torch.Size([3, 4]), ['abc'])
+    """
+    if not isinstance(n_symbols, int) or n_symbols < 2:
+        raise ConfigError(f"n_symbols must be an int >= 2, got {n_symbols!r}")
+    if n_symbols > len(SYMBOLS):
+        raise ConfigError(f"n_symbols must be <= {len(SYMBOLS)} (letters available), got {n_symbols}")
+    if not isinstance(n_clusters, int) or n_clusters < n_symbols:
+        raise ConfigError(f"n_clusters must be an int >= n_symbols={n_symbols}, got {n_clusters!r}")
+    if not isinstance(min_dwell, int) or min_dwell < 1:
+        raise ConfigError(f"min_dwell must be an int >= 1, got {min_dwell!r}")
+    if margin < 0:
+        raise ConfigError(f"margin must be >= 0, got {margin}")
+    seqs = _check_sequences(sequences, min_dwell)
+    X = torch.cat(seqs, dim=0)
+    n_total = X.shape[0]
+    if n_total < n_symbols:
+        raise ValueRangeError(
+            f"the sequences have {n_total} frames in all; at least n_symbols={n_symbols} are needed"
+        )
+    n_fcm = min(n_clusters, n_total)
+    res = fuzzy_cmeans(X, n_fcm, m=m, generator=generator)
+    centers, u = merge_clusters(
+        res.centers, res.memberships, n_symbols, m=m, merge_distance=merge_distance
+    )
+    if centers.shape[0] > len(SYMBOLS):
+        centers, u = merge_clusters(centers, u, len(SYMBOLS), m=m)
+    if refine_iter > 0:
+        ref = fuzzy_cmeans(X, centers.shape[0], m=m, max_iter=refine_iter, init=centers)
+        centers, u = ref.centers, ref.memberships
+    # Split memberships per sequence, label, then renumber symbols by first use.
+    sizes = [s.shape[0] for s in seqs]
+    u_parts = list(torch.split(u, sizes, dim=0))
+    raw = [smooth_labels(p, margin=margin, min_dwell=min_dwell) for p in u_parts]
+    order: list[int] = []
+    seen: set[int] = set()
+    for lab in raw:
+        for r in labels_to_runs(lab):
+            if r[2] not in seen:
+                seen.add(r[2])
+                order.append(r[2])
+    order += [k for k in range(centers.shape[0]) if k not in seen]
+    perm = torch.tensor(order, dtype=torch.long)
+    inv = torch.empty_like(perm)
+    inv[perm] = torch.arange(perm.numel())
+    centers = centers[perm]
+    labels = [inv[lab] for lab in raw]
+    u_parts = [p[:, perm] for p in u_parts]
+    runs = [labels_to_runs(lab) for lab in labels]
+    sentences = ["".join(SYMBOLS[r[2]] for r in rs) for rs in runs]
+    return Symbolization(centers=centers, labels=labels, sentences=sentences, runs=runs, memberships=u_parts)

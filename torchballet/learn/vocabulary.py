@@ -1,0 +1,408 @@
+"""The MDL vocabulary: the exact minimum-description-length set of words.
+
+Second step of learning (Zhao, Wang & Shum, Sec. 3.2): the symbol sentences are
+parsed into *words*, the candidate motion primitives.  A vocabulary ``V`` with a
+parse of every sentence costs
+
+    DL = sum_{w in V} |w|  -  sum_i c_i log2(c_i / M),
+
+the lengths of the distinct words plus the ideal code length of the parses
+(``c_i`` uses of word ``i``, ``M = sum_i c_i``).  Valid vocabularies are
+*substring-free* (no word is a substring of another word) and parse every
+sentence.
+
+Exact search
+------------
+Two facts make an exact branch and bound small:
+
+1. **Parses are unique.**  If ``V`` is substring-free (prefix-free suffices), a
+   sentence has at most one parse: two parses agree until the first position at
+   which their words differ, and there both words are prefixes of the same text,
+   so one is a prefix (a substring) of the other.  The same holds from the right
+   (suffix-free).  So the search is over vocabularies only, and the description
+   length is a function of ``V``.
+2. **Forced words.**  At the left end ``lo`` of a not yet parsed stretch
+   ``s[lo:hi]`` (the stretch starts at a word boundary), at most one word of the
+   current ``V`` is a prefix of it; if one is, it is the word there in every
+   completion (any other word there would be prefix-related to it), and if none
+   is, the word there is a word *not yet* in ``V``.  Likewise at the right end.
+
+The search keeps, per sentence, the unparsed middle stretch; it strips forced
+words from both ends of every stretch, and then branches at the stretch end with
+the fewest options over every prefix (suffix) of the stretch that is
+substring-compatible with ``V``, adding it to ``V``.  Every valid vocabulary is
+reached exactly once.
+
+Lower bound (admissible): with ``S = sum c log2 c`` the code length is
+``f(c) = M log2 M - S``, which never decreases when a use is added
+(``(M+1)log(M+1) - M log M >= (c+1)log(c+1) - c log c`` since ``M >= c``) and is
+concave.  Each of the ``t`` remaining stretches starts with a use of a new word,
+so the final code length is at least the minimum of ``f`` over adding ``t`` uses
+to new words, which by concavity is at a vertex: all ``t`` uses on one new word,
+``(M+t)log2(M+t) - S - t log2 t``.  The lexicon grows by at least the number of
+distinct letters of the remaining stretches that occur in no word of ``V`` (each
+needs a new word containing it), and by at least the shortest option at any
+stretch end.  A branch is cut when this bound reaches the best complete
+vocabulary found so far; the first one comes from a greedy dive, and the
+one-letter vocabulary (always valid) is the initial incumbent.
+
+Screening
+---------
+``screening=True`` applies the paper's candidate screening: a new word must occur
+at least twice in the sentences (occurrences may overlap), unless it contains a
+letter that occurs only once in all sentences (such a letter is covered only by
+once-occurring substrings).  The one-letter vocabulary always survives, so a
+result always exists; but screening is a heuristic: it can miss the optimum (for
+example when a once-used long word pays for itself), which the tests measure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from torchballet.errors import ConfigError, ValueRangeError
+
+__all__ = [
+    "Vocabulary",
+    "description_length",
+    "is_valid_vocabulary",
+    "parse_sentence",
+    "mdl_vocabulary",
+]
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Vocabulary:
+    """Result of :func:`mdl_vocabulary`.
+
+    Attributes:
+        words: the distinct words, in order of first use in the parses.
+        parses: one list of words per sentence, concatenating exactly to it.
+        description_length: ``sum |w| - sum_i c_i log2(c_i / M)`` in bits/symbols.
+        nodes: number of search nodes visited (a measure of the work done).
+    """
+
+    words: list[str]
+    parses: list[list[str]]
+    description_length: float
+    nodes: int = 0
+
+
+def _xlog2x(c: float) -> float:
+    return c * math.log2(c) if c > 0 else 0.0
+
+
+def description_length(parses: Sequence[Sequence[str]]) -> float:
+    """Description length of parses with the vocabulary of their distinct words.
+
+    Args:
+        parses: one sequence of words per sentence.
+
+    Returns:
+        ``sum_{distinct w} |w| - sum_i c_i log2(c_i / M)``.
+
+    Example:
+        >>> description_length([["ab", "ab"], ["ab"]])
+        2.0
+    """
+    counts = Counter(w for p in parses for w in p)
+    total = sum(counts.values())
+    lexicon = sum(len(w) for w in counts)
+    code = _xlog2x(total) - sum(_xlog2x(c) for c in counts.values())
+    return float(lexicon + code)
+
+
+def _substring_free(words: Sequence[str]) -> bool:
+    ws = sorted(set(words), key=len)
+    for i, a in enumerate(ws):
+        for b in ws[i + 1 :]:
+            if a in b:
+                return False
+    return True
+
+
+def parse_sentence(sentence: str, words: Sequence[str]) -> list[str] | None:
+    """The parse of ``sentence`` into ``words`` if it exists (unique when substring-free).
+
+    Args:
+        sentence: the text to parse.
+        words: a substring-free vocabulary.
+
+    Returns:
+        The list of words, or ``None`` if the sentence cannot be parsed.
+    """
+    by_first: dict[str, list[str]] = {}
+    for w in set(words):
+        if w:
+            by_first.setdefault(w[0], []).append(w)
+    out: list[str] = []
+    pos = 0
+    while pos < len(sentence):
+        hit = None
+        for w in by_first.get(sentence[pos], ()):
+            if sentence.startswith(w, pos):
+                hit = w
+                break
+        if hit is None:
+            return None
+        out.append(hit)
+        pos += len(hit)
+    return out
+
+
+def is_valid_vocabulary(words: Sequence[str], sentences: Sequence[str]) -> bool:
+    """Whether ``words`` is substring-free, has no empty word, and parses every sentence.
+
+    Args:
+        words: the candidate vocabulary.
+        sentences: the sentences.
+
+    Returns:
+        ``True`` when the vocabulary is valid for the sentences.
+    """
+    if any(not isinstance(w, str) or not w for w in words):
+        return False
+    if not _substring_free(words):
+        return False
+    return all(parse_sentence(s, words) is not None for s in sentences)
+
+
+def _check_sentences(sentences: object) -> list[str]:
+    if isinstance(sentences, str) or not isinstance(sentences, (list, tuple)):
+        raise ConfigError(
+            f"sentences must be a list of str, got {type(sentences).__name__}"
+        )
+    if len(sentences) == 0:
+        raise ConfigError("sentences is empty: need at least one non-empty sentence")
+    for i, s in enumerate(sentences):
+        if not isinstance(s, str):
+            raise ConfigError(f"sentences[{i}] must be a str, got {type(s).__name__}")
+        if not s:
+            raise ValueRangeError(f"sentences[{i}] is empty: every sentence needs >= 1 symbol")
+    return list(sentences)
+
+
+class _Search:
+    """Branch and bound over substring-free vocabularies (see the module docstring)."""
+
+    def __init__(
+        self,
+        sentences: list[str],
+        screening: bool,
+        node_limit: int | None,
+        incumbent: list[str] | None = None,
+    ) -> None:
+        self.sentences = sentences
+        self.node_limit = node_limit
+        self.nodes = 0
+        self.exhausted = False
+        text_counts: Counter[str] = Counter()
+        for s in sentences:
+            text_counts.update(s)
+        self.allowed: set[str] | None = None
+        if screening:
+            occ: Counter[str] = Counter()
+            for s in sentences:
+                n = len(s)
+                for i in range(n):
+                    for j in range(i + 1, n + 1):
+                        occ[s[i:j]] += 1
+            unique_letters = {a for a, c in text_counts.items() if c == 1}
+            self.allowed = {
+                w for w, c in occ.items() if c >= 2 or any(a in unique_letters for a in w)
+            }
+        # Incumbent: the one-letter vocabulary is always valid.
+        self.best_words: list[str] = sorted(text_counts)
+        self.best_cost = description_length([list(s) for s in sentences])
+        if incumbent is not None:
+            parses = [parse_sentence(s, incumbent) for s in sentences]
+            if all(p is not None for p in parses) and _substring_free(incumbent):
+                cost = description_length([p for p in parses if p is not None])
+                if cost < self.best_cost:
+                    self.best_cost, self.best_words = cost, list(incumbent)
+
+    def run(self) -> None:
+        regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
+        self._dfs([], frozenset(), {}, 0, 0.0, 0, regions)
+        self.exhausted = self.node_limit is None or self.nodes <= self.node_limit
+
+    def _dfs(
+        self,
+        V: list[str],
+        sub_v: frozenset[str],
+        counts: dict[str, int],
+        M: int,
+        S: float,
+        lex: int,
+        regions: list[tuple[int, int, int]],
+    ) -> None:
+        self.nodes += 1
+        if self.node_limit is not None and self.nodes > self.node_limit:
+            return
+        sents = self.sentences
+        # Strip forced words from both ends of every stretch (at most one fits).
+        stretches: list[tuple[int, int, int]] = []
+        counts = dict(counts)
+        for sid, lo, hi in regions:
+            s = sents[sid]
+            changed = True
+            while changed and lo < hi:
+                changed = False
+                for v in V:
+                    if s.startswith(v, lo, hi):
+                        c = counts[v]
+                        S += _xlog2x(c + 1) - _xlog2x(c)
+                        counts[v] = c + 1
+                        M += 1
+                        lo += len(v)
+                        changed = True
+                        break
+                if lo >= hi:
+                    break
+                for v in V:
+                    if s.endswith(v, lo, hi):
+                        c = counts[v]
+                        S += _xlog2x(c + 1) - _xlog2x(c)
+                        counts[v] = c + 1
+                        M += 1
+                        hi -= len(v)
+                        changed = True
+                        break
+            if lo < hi:
+                stretches.append((sid, lo, hi))
+        if not stretches:
+            cost = lex + _xlog2x(M) - S
+            if cost < self.best_cost - _EPS:
+                self.best_cost = cost
+                self.best_words = list(V)
+            return
+        # Options at every stretch end, and the data of the lower bound.
+        allowed = self.allowed
+        t = len(stretches)
+        n_tokens_lb = 0
+        best_opts: list[str] | None = None
+        best_n = 1 << 30
+        min_len_lb = 1
+        r_letters: set[str] = set()
+        for sid, lo, hi in stretches:
+            s = sents[sid]
+            r_letters.update(s[lo:hi])
+            occ: list[tuple[int, int]] = []  # V-word occurrences inside the stretch
+            for v in V:
+                a = s.find(v, lo, hi)
+                while a >= 0:
+                    occ.append((a, a + len(v)))
+                    a = s.find(v, a + 1, hi)
+            first_end = min((b for _, b in occ), default=hi + 1)
+            last_start = max((a for a, _ in occ), default=lo - 1)
+            for left in (True, False):
+                # A new word may not contain a V word nor be a substring of one.
+                n_max = (first_end - lo - 1) if left else (hi - last_start - 1)
+                n_max = min(n_max, hi - lo)
+                opts = []
+                for ln in range(1, n_max + 1):
+                    w = s[lo : lo + ln] if left else s[hi - ln : hi]
+                    if w in sub_v or (allowed is not None and w not in allowed):
+                        continue
+                    opts.append(w)
+                if not opts:
+                    return
+                min_len_lb = max(min_len_lb, len(opts[0]))
+                if len(opts) < best_n:
+                    best_n, best_opts = len(opts), opts
+            # Fewest tokens covering the stretch when a token may not properly
+            # contain a V-word occurrence (a relaxation: greedy is optimal for it).
+            occ.sort()
+            pos = lo
+            while pos < hi:
+                reach = hi
+                for a, b in occ:
+                    if a == pos:
+                        reach = min(reach, b)
+                    elif a > pos:
+                        reach = min(reach, b - 1)
+                pos = reach
+                n_tokens_lb += 1
+        lex_lb = max(min_len_lb, len(r_letters - set("".join(V))))
+        D = max(n_tokens_lb, t)
+        # f(c + d) over d >= 0 with sum d = D, >= t uses on new words: concave,
+        # minimum at a vertex (module docstring).
+        tot = _xlog2x(M + D)
+        code_lb = tot - S - _xlog2x(D)
+        if counts:
+            cmax = max(counts.values())
+            code_lb = min(
+                code_lb, tot - S + _xlog2x(cmax) - _xlog2x(cmax + D - t) - _xlog2x(t)
+            )
+        if lex + lex_lb + code_lb >= self.best_cost - _EPS:
+            return
+        assert best_opts is not None
+        # Value ordering: words that would compress the remaining text most first.
+        rest = [sents[sid][lo:hi] for sid, lo, hi in stretches]
+
+        def gain(w: str) -> tuple[int, int]:
+            n_occ = sum(r.count(w) for r in rest)
+            return (-(n_occ - 1) * len(w), -len(w))
+
+        for w in sorted(best_opts, key=gain):
+            counts_w = dict(counts)
+            counts_w[w] = 0
+            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
+            self._dfs([*V, w], sub_v | subs, counts_w, M, S, lex + len(w), stretches)
+
+
+def mdl_vocabulary(
+    sentences: list[str], screening: bool = True, *, node_limit: int | None = None
+) -> Vocabulary:
+    """Minimum-description-length vocabulary of the sentences (Sec. 3.2).
+
+    Minimises ``DL = sum_{w in V} |w| - sum_i c_i log2(c_i / M)`` over
+    substring-free vocabularies ``V`` that parse every sentence (parses are then
+    unique, see the module docstring).
+
+    Args:
+        sentences: the symbol sentences, non-empty strings.
+        screening: apply the paper's candidate screening (faster, may miss the
+            optimum); ``False`` returns a global optimum.
+        node_limit: optional cap on search nodes; when it is hit the best
+            vocabulary found so far is returned (no longer guaranteed optimal).
+
+    Returns:
+        :class:`Vocabulary` with the words, the parse of every sentence and the
+        description length.
+
+    Raises:
+        ConfigError: ``sentences`` is not a non-empty list of str.
+        ValueRangeError: a sentence is empty.
+
+    Example:
+        >>> voc = mdl_vocabulary(["abcabc", "abc", "xabc"], screening=False)
+        >>> voc.words, voc.parses[2]
+        (['abc', 'x'], ['x', 'abc'])
+    """
+    sents = _check_sentences(sentences)
+    search = _Search(sents, screening, node_limit)
+    search.run()
+    parses = []
+    for s in sents:
+        p = parse_sentence(s, search.best_words)
+        assert p is not None, "internal error: best vocabulary does not parse"
+        parses.append(p)
+    words: list[str] = []
+    seen: set[str] = set()
+    for p in parses:
+        for w in p:
+            if w not in seen:
+                seen.add(w)
+                words.append(w)
+    return Vocabulary(
+        words=words,
+        parses=parses,
+        description_length=description_length(parses),
+        nodes=search.nodes,
+    )

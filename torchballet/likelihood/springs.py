@@ -1,0 +1,256 @@
+"""Virtual-spring matching of image line segments to model lines (seed paper, section 3.2).
+
+A model line (a cylinder's silhouette line) is pulled towards an image segment by two
+virtual springs, one at each segment end, whose other end slides freely on the model
+line: their extensions are the perpendicular distances ``p1, p2`` of the segment ends
+to the (infinite) model line, and the spring force is ``F = F1 + F2 = |p1| + |p2|``
+(pixels, unit stiffness). A segment counts only where its projection onto the model
+line overlaps the line's extent, weighted by orientation agreement ``cos^(2k)`` of the
+angle between the two, and with an exponential decay ``exp(-F / sigma)`` so far
+segments count little. The support of a model line is::
+
+    support = sum_s  w_s * overlap_s / (length + 1) * cos_s^(2k) * exp(-F_s / sigma)
+
+(``overlap_s``: pixels of the model line covered by segment ``s``'s projection,
+``w_s``: a per-segment weight, e.g. 0 for padding). A segment lying on the line has
+``F = 0`` and covers it: support 1. The edge log-likelihood of a line is
+``log(eps + support)``, a soft minimum of the spring force with ``-sigma log eps``
+playing the force of an unexplained line.
+
+Fast path (:func:`line_log_support`): the segments are first pruned, per video, to those
+whose bounding box meets the particle cloud's bounding box dilated by
+``prune_sigmas * sigma`` (any dropped segment has ``F > prune_sigmas * sigma``, so a
+contribution below ``exp(-prune_sigmas)``), and all the projections of segment ends on
+the lines' normal and direction come from one batched matrix product, which also gives
+the orientation agreement for free (``cos = (t2 - t1) / segment length``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+
+from torchballet._checks import check_shape
+from torchballet.errors import ConfigError
+
+__all__ = [
+    "SpringForce",
+    "spring_force",
+    "spring_support",
+    "line_log_support",
+    "explained_by_lines",
+]
+
+_EPS_LEN2 = 1e-6
+
+
+class SpringForce(NamedTuple):
+    """Spring quantities of every (model line, segment) pair, shape :math:`(..., S)`.
+
+    Attributes:
+        force: ``F1 + F2``, the perpendicular distances of the two segment ends to
+            the model line, pixels.
+        overlap: length in pixels of the model line's extent covered by the
+            segment's projection onto it (0 when they do not overlap).
+        orientation: ``cos^2`` of the angle between segment and model line.
+        line_length: the model line's length broadcast to :math:`(..., 1)`.
+        segment_length: the segments' lengths, :math:`(..., S)`.
+    """
+
+    force: torch.Tensor
+    overlap: torch.Tensor
+    orientation: torch.Tensor
+    line_length: torch.Tensor
+    segment_length: torch.Tensor
+
+
+def _line_frame(
+    lines: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Start ``a``, unit direction ``d``, unit normal ``n``, length of lines ``(..., 2, 2)``."""
+    a = lines[..., 0, :]
+    vec = lines[..., 1, :] - a
+    length = torch.sqrt((vec * vec).sum(-1) + _EPS_LEN2)
+    d = vec / length.unsqueeze(-1)
+    n = torch.stack([-d[..., 1], d[..., 0]], dim=-1)
+    return a, d, n, length
+
+
+def spring_force(model_lines: torch.Tensor, segments: torch.Tensor) -> SpringForce:
+    """Virtual-spring force between model lines and image segments, all pairs.
+
+    The reference formulation; :func:`line_log_support` computes the same support
+    faster for large batches.
+
+    Args:
+        model_lines: end points ``((u1, v1), (u2, v2))`` with shape :math:`(..., 2, 2)`.
+        segments: ``(x1, y1, x2, y2)`` with shape :math:`(..., S, 4)`, leading dims
+            broadcastable against ``model_lines``'.
+
+    Returns:
+        the :class:`SpringForce` of every pair, fields of shape :math:`(..., S)`.
+
+    Example:
+        >>> line = torch.tensor([[0.0, 0.0], [10.0, 0.0]])
+        >>> seg = torch.tensor([[2.0, 0.0, 8.0, 0.0], [0.0, 5.0, 10.0, 5.0]])
+        >>> spring_force(line, seg).force
+        tensor([ 0., 10.])
+    """
+    check_shape(model_lines, ("...", 2, 2), "model_lines")
+    check_shape(segments, ("...", None, 4), "segments")
+    a, d, n, length = _line_frame(model_lines)
+    e = segments.reshape(*segments.shape[:-1], 2, 2)  # (..., S, end, uv)
+    rel = e - a[..., None, None, :]
+    p = (rel * n[..., None, None, :]).sum(-1)  # (..., S, 2) perpendicular
+    t = (rel * d[..., None, None, :]).sum(-1)  # (..., S, 2) along
+    seg_vec = e[..., 1, :] - e[..., 0, :]
+    seg_len2 = (seg_vec * seg_vec).sum(-1)
+    force = p.abs().sum(-1)
+    orientation = (t[..., 1] - t[..., 0]).square() / (seg_len2 + _EPS_LEN2)
+    lo = torch.minimum(t[..., 0], t[..., 1]).clamp(min=0.0)
+    hi = torch.minimum(torch.maximum(t[..., 0], t[..., 1]), length.unsqueeze(-1))
+    overlap = (hi - lo).clamp(min=0.0)
+    return SpringForce(
+        force=force,
+        overlap=overlap,
+        orientation=orientation,
+        line_length=length.unsqueeze(-1),
+        segment_length=torch.sqrt(seg_len2 + _EPS_LEN2),
+    )
+
+
+def spring_support(
+    spring: SpringForce,
+    *,
+    sigma: float = 3.0,
+    orientation_power: int = 2,
+    weight: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Support of each model line by the segments: the sum in the module docstring.
+
+    Args:
+        spring: the pair quantities from :func:`spring_force`, fields :math:`(..., S)`.
+        sigma: decay length of the spring force, pixels.
+        orientation_power: ``k`` in ``cos^(2k)``.
+        weight: per-segment weights broadcastable to :math:`(..., S)` (padding: 0).
+
+    Returns:
+        support with shape :math:`(...)`, 1 for a line exactly covered by one segment.
+    """
+    _check_params(sigma, orientation_power)
+    score = (
+        spring.overlap / (spring.line_length + 1.0)
+        * spring.orientation.pow(orientation_power)
+        * torch.exp(-spring.force / sigma)
+    )
+    if weight is not None:
+        score = score * weight
+    return score.sum(-1)
+
+
+def _check_params(sigma: float, orientation_power: int) -> None:
+    if not sigma > 0:
+        raise ConfigError(f"spring decay sigma must be > 0 pixels, got {sigma}")
+    if orientation_power < 0:
+        raise ConfigError(f"orientation_power must be >= 0, got {orientation_power}")
+
+
+def explained_by_lines(
+    segments: torch.Tensor, lines: torch.Tensor, *, sigma: float = 3.0, orientation_power: int = 2
+) -> torch.Tensor:
+    """How much of each segment is explained by fixed lines (e.g. the torso outline).
+
+    Args:
+        segments: ``(x1, y1, x2, y2)`` with shape :math:`(B, S, 4)`.
+        lines: fixed model lines with shape :math:`(M, 2, 2)`.
+        sigma: spring decay length, pixels.
+        orientation_power: ``k`` in ``cos^(2k)``.
+
+    Returns:
+        a value in ``[0, 1]`` per segment, shape :math:`(B, S)`: the fraction of the
+        segment lying along one of the lines, decayed by its spring force.
+    """
+    _check_params(sigma, orientation_power)
+    check_shape(segments, (None, None, 4), "segments")
+    check_shape(lines, (None, 2, 2), "lines")
+    sp = spring_force(lines[None], segments[:, None])  # fields (B, M, S)
+    frac = sp.overlap / sp.segment_length
+    score = frac * sp.orientation.pow(orientation_power) * torch.exp(-sp.force / sigma)
+    return score.sum(dim=1).clamp(0.0, 1.0)
+
+
+def line_log_support(
+    lines: torch.Tensor,
+    segments: torch.Tensor,
+    weight: torch.Tensor,
+    *,
+    sigma: float = 3.0,
+    orientation_power: int = 2,
+    eps: float = 1e-2,
+    prune_sigmas: float | None = 8.0,
+) -> torch.Tensor:
+    """Edge log-likelihood ``log(eps + support)`` of many model lines per video.
+
+    Args:
+        lines: model lines of video ``b`` with shape :math:`(B, N, 2, 2)` (e.g. the
+            ``N = 2P`` boundary lines of one limb over all particles).
+        segments: the video's segments ``(x1, y1, x2, y2)``, shape :math:`(B, S, 4)`.
+        weight: per-segment weights with shape :math:`(B, S)` (0 for padding).
+        sigma: spring decay length, pixels.
+        orientation_power: ``k`` in ``cos^(2k)``.
+        eps: support of a line with no segment near it (``log eps`` is the floor).
+        prune_sigmas: drop segments farther than ``prune_sigmas * sigma`` from the
+            lines' bounding box (exact up to ``exp(-prune_sigmas)`` per segment);
+            ``None`` keeps all segments.
+
+    Returns:
+        log support with shape :math:`(B, N)`.
+    """
+    _check_params(sigma, orientation_power)
+    if not eps > 0:
+        raise ConfigError(f"eps must be > 0, got {eps}")
+    check_shape(lines, (None, None, 2, 2), "lines")
+    check_shape(segments, (lines.shape[0], None, 4), "segments")
+    check_shape(weight, (lines.shape[0], segments.shape[1]), "weight")
+    nb, nl = lines.shape[:2]
+    dtype = lines.dtype
+    segments = segments.to(dtype)
+    weight = weight.to(dtype)
+    if prune_sigmas is not None:
+        margin = prune_sigmas * sigma
+        with torch.no_grad():
+            pts = lines.detach().reshape(nb, -1, 2)
+            lo = pts.amin(dim=1) - margin  # (B, 2)
+            hi = pts.amax(dim=1) + margin
+            s_lo = torch.minimum(segments[..., :2], segments[..., 2:])
+            s_hi = torch.maximum(segments[..., :2], segments[..., 2:])
+            near = ((s_hi >= lo[:, None]) & (s_lo <= hi[:, None])).all(-1) & (weight > 0)
+            n_keep = int(near.sum(-1).max())
+        if n_keep == 0:
+            # No segment near any line: the floor, still attached to the graph.
+            return lines.sum(dim=(-1, -2)) * 0.0 + math.log(eps)
+        order = torch.argsort((~near).to(torch.int8), dim=1, stable=True)[:, :n_keep]
+        segments = torch.gather(segments, 1, order[..., None].expand(-1, -1, 4))
+        weight = torch.gather(weight, 1, order) * torch.gather(near, 1, order).to(dtype)
+    ns = segments.shape[1]
+    a, d, n, length = _line_frame(lines)  # (B, N, 2), ..., (B, N)
+    frame = torch.stack([n, d], dim=-2).reshape(nb, 2 * nl, 2)  # rows n_i, d_i
+    offset = (frame * a.repeat_interleave(2, dim=1)).sum(-1)  # (B, 2N)
+    ends = segments.reshape(nb, 2 * ns, 2)  # (x1, y1), (x2, y2) per segment
+    proj = torch.baddbmm(-offset.unsqueeze(-1), frame, ends.transpose(1, 2))  # (B, 2N, 2S)
+    proj = proj.reshape(nb, nl, 2, ns, 2)
+    p, t = proj[:, :, 0], proj[:, :, 1]  # (B, N, S, 2) perpendicular / along
+    seg_vec = segments[..., 2:] - segments[..., :2]
+    inv_len2 = 1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)  # (B, S)
+    t1, t2 = t[..., 0], t[..., 1]
+    dt = t2 - t1
+    # cos^(2k) with cos = dt / |segment|; weight folded in.
+    orient = (dt * dt * inv_len2[:, None]).pow(orientation_power) * weight[:, None]
+    lo_t = torch.minimum(t1, t2).clamp(min=0.0)
+    hi_t = torch.minimum(torch.maximum(t1, t2), length.unsqueeze(-1))
+    overlap = (hi_t - lo_t).clamp(min=0.0)
+    decay = torch.exp(p.abs().sum(-1) * (-1.0 / sigma))
+    support = (overlap * orient * decay).sum(-1) / (length + 1.0)
+    return torch.log(support + eps)

@@ -1,0 +1,207 @@
+"""Block colour histograms of the limbs and their KL divergence (seed paper, section 3.2).
+
+Each limb is split into small blocks (:func:`torchballet.body.projection.project_limbs`
+gives their sample points). The frame is converted once to colour features
+(normalised ``r, g`` chromaticity and intensity, each in ``[0, 1]``); every block's
+samples are read with ``grid_sample`` (bilinear, so differentiable in the pose) and
+binned softly (a triangular kernel per channel, joint over channels) into a colour
+histogram. A reference histogram per block is learned once, from the first frame at
+the initial pose; the texture log-likelihood of a particle is
+``-lambda * sum_blocks KL(reference || observed)``, the blocks being independent.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import torch
+import torch.nn.functional as F
+
+from torchballet._checks import check_shape
+from torchballet.errors import ConfigError, ShapeError
+
+__all__ = [
+    "colour_features",
+    "soft_bin_weights",
+    "block_histograms",
+    "kl_divergence",
+    "texture_log_likelihood",
+]
+
+#: number of colour feature channels made by :func:`colour_features`.
+N_CHANNELS = 3
+
+
+def colour_features(frames: torch.Tensor, floor: float = 0.05) -> torch.Tensor:
+    """RGB frames to normalised ``(r, g)`` chromaticity plus intensity.
+
+    Args:
+        frames: RGB in ``[0, 1]`` with shape :math:`(B, 3, H, W)`.
+        floor: added to ``R + G + B`` so dark pixels get grey-ish chromaticity
+            instead of noise.
+
+    Returns:
+        features in ``[0, 1]`` with shape :math:`(B, 3, H, W)`: ``r``, ``g``, intensity.
+
+    Example:
+        >>> colour_features(torch.rand(2, 3, 8, 8)).shape
+        torch.Size([2, 3, 8, 8])
+    """
+    check_shape(frames, (None, 3, None, None), "frames")
+    total = frames.sum(1, keepdim=True)
+    grey = floor / 3.0
+    chroma = (frames[:, :2] + grey) / (total + floor)
+    return torch.cat([chroma, total / 3.0], dim=1).clamp(0.0, 1.0)
+
+
+def soft_bin_weights(values: torch.Tensor, bins: int) -> torch.Tensor:
+    """Triangular soft assignment of values in ``[0, 1]`` to ``bins`` bins.
+
+    Args:
+        values: shape :math:`(...)`.
+        bins: number of bins.
+
+    Returns:
+        weights with shape :math:`(..., bins)` summing to 1.
+    """
+    u = (values * bins - 0.5).clamp(0.0, bins - 1.0)
+    centres = torch.arange(bins, dtype=values.dtype, device=values.device)
+    return (1.0 - (u.unsqueeze(-1) - centres).abs()).clamp(min=0.0)
+
+
+def block_histograms(features: torch.Tensor, samples: torch.Tensor, bins: int = 4) -> torch.Tensor:
+    """Soft joint colour histograms of sample blocks.
+
+    Args:
+        features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
+        samples: pixel positions ``(u, v)`` with shape :math:`(B, ..., n_samples, 2)`;
+            the histogram is over the ``n_samples`` axis.
+        bins: bins per channel; the joint histogram has ``bins ** C`` bins.
+
+    Returns:
+        histograms summing to 1 with shape :math:`(B, ..., bins ** C)`.
+
+    Example:
+        >>> feats = torch.rand(1, 3, 20, 30)
+        >>> block_histograms(feats, torch.rand(1, 5, 4, 6, 9, 2) * 19).shape
+        torch.Size([1, 5, 4, 6, 64])
+    """
+    check_shape(features, (None, None, None, None), "features")
+    check_shape(samples, ("...", None, 2), "samples")
+    if samples.dim() < 3 or samples.shape[0] != features.shape[0]:
+        raise ShapeError(
+            f"samples must have shape (B={features.shape[0]}, ..., n_samples, 2), "
+            f"got {tuple(samples.shape)}"
+        )
+    if bins < 1:
+        raise ConfigError(f"bins must be >= 1, got {bins}")
+    nb, nc, h, w = features.shape
+    lead, ns = samples.shape[1:-2], samples.shape[-2]
+    grid = samples.reshape(nb, 1, -1, 2)
+    scale = torch.tensor([2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=grid.dtype)
+    grid = grid * scale.to(grid.device) - 1.0
+    vals = F.grid_sample(
+        features.to(grid.dtype), grid, mode="bilinear", padding_mode="border", align_corners=True
+    )  # (B, C, 1, N)
+    n_bins = bins**nc
+    if bins == 1:
+        return torch.ones(nb, *lead, 1, dtype=vals.dtype, device=vals.device)
+    # Triangular kernel = linear interpolation between the two nearest bin centres:
+    # each sample spreads over the 2^C corners of its cell in the joint histogram.
+    # Layout (B, C, N) keeps the sample axis innermost, so every op is contiguous.
+    u = (vals[:, :, 0] * bins - 0.5).clamp(0.0, bins - 1.0)  # (B, C, N)
+    low = u.detach().floor().clamp(max=bins - 2.0)
+    frac = u - low
+    strides = [bins ** (nc - 1 - c) for c in range(nc)]
+    low_flat = (low * torch.tensor(strides, dtype=low.dtype, device=low.device)[:, None]).sum(1)
+    weights: list[torch.Tensor] = [torch.full_like(frac[:, 0], 1.0 / ns)]  # mean over samples
+    offsets: list[int] = [0]
+    for c in range(nc):  # corners of the cell, built from per-channel (1 - f, f)
+        f_c = frac[:, c]
+        g_c = 1.0 - f_c
+        weights = [w * g_c for w in weights] + [w * f_c for w in weights]
+        offsets = offsets + [o + strides[c] for o in offsets]
+    src = torch.stack(weights, dim=1)  # (B, 2^C, N)
+    index = _corner_index(u.shape[-1], ns, n_bins, tuple(offsets), u.device)
+    index = index + low_flat.long().unsqueeze(1)  # (B, 2^C, N) flat bin of each corner
+    hist = torch.zeros(nb, (u.shape[-1] // ns) * n_bins, dtype=src.dtype, device=src.device)
+    hist = hist.scatter_add(1, index.reshape(nb, -1), src.reshape(nb, -1))
+    return hist.reshape(nb, *lead, n_bins)
+
+
+@functools.lru_cache(maxsize=16)
+def _corner_index(
+    n: int, ns: int, n_bins: int, offsets: tuple[int, ...], device: torch.device
+) -> torch.Tensor:
+    """Flat histogram index of block ``i // ns`` plus each corner offset, ``(1, 2^C, n)``."""
+    block = torch.arange(n, device=device) // ns * n_bins
+    return (block + torch.tensor(offsets, device=device).unsqueeze(-1)).unsqueeze(0)
+
+
+def kl_divergence(
+    reference: torch.Tensor, observed: torch.Tensor, eps: float = 1e-3
+) -> torch.Tensor:
+    """``KL(reference || observed)`` of histograms, smoothed by ``eps`` per bin.
+
+    Args:
+        reference: histograms with shape :math:`(..., n_bins)`.
+        observed: histograms broadcastable to ``reference``'s shape.
+        eps: added to every bin (then renormalised) so empty bins stay finite.
+
+    Returns:
+        divergences ``>= 0`` with shape :math:`(...)`; 0 for identical histograms.
+
+    Example:
+        >>> h = torch.tensor([0.5, 0.5, 0.0])
+        >>> kl_divergence(h, h)
+        tensor(0.)
+    """
+    if not eps > 0:
+        raise ConfigError(f"KL smoothing eps must be > 0, got {eps}")
+    n = reference.shape[-1]
+    p = (reference + eps) / (reference.sum(-1, keepdim=True) + n * eps)
+    q = (observed + eps) / (observed.sum(-1, keepdim=True) + n * eps)
+    return (p * (p.log() - q.log())).sum(-1).clamp(min=0.0)
+
+
+def texture_log_likelihood(
+    features: torch.Tensor,
+    samples: torch.Tensor,
+    reference: torch.Tensor,
+    *,
+    bins: int = 4,
+    weight: float = 1.0,
+    eps: float = 1e-3,
+) -> torch.Tensor:
+    """Per-limb texture log-likelihood ``-weight * sum_blocks KL``.
+
+    Args:
+        features: colour features with shape :math:`(B, C, H, W)`.
+        samples: block sample points with shape :math:`(B, P, 4, n_blocks, n_samples, 2)`.
+        reference: reference histograms with shape :math:`(4, n_blocks, bins ** C)`
+            or :math:`(B, 4, n_blocks, bins ** C)`.
+        bins: bins per channel.
+        weight: ``lambda``, the weight of the texture term.
+        eps: KL smoothing.
+
+    Returns:
+        log-likelihood with shape :math:`(B, P, 4)`.
+    """
+    check_shape(samples, (features.shape[0], None, 4, None, None, 2), "samples")
+    n_blocks = samples.shape[3]
+    n_bins = bins ** features.shape[1]
+    check_shape(reference, ("...", 4, n_blocks, n_bins), "reference")
+    if not eps > 0:
+        raise ConfigError(f"KL smoothing eps must be > 0, got {eps}")
+    obs = block_histograms(features, samples, bins)  # (B, P, 4, nb, n_bins), rows sum to 1
+    ref = reference.to(obs.dtype)
+    if ref.dim() == 4:
+        ref = ref.unsqueeze(1)
+    # KL(p || q) = sum p log p - sum p log q with p, q smoothed as in kl_divergence;
+    # the first sum is per block, only the cross term needs the particles.
+    p = (ref + eps) / (ref.sum(-1, keepdim=True) + n_bins * eps)
+    neg_entropy = (p * p.log()).sum(-1)
+    cross = (torch.log(obs + eps) * p).sum(-1) - math.log(1.0 + n_bins * eps)
+    kl = (neg_entropy - cross).clamp(min=0.0)
+    return -weight * kl.sum(-1)

@@ -1,0 +1,224 @@
+"""The end-to-end demo on the built-in synthetic ballet (what ``make demo`` runs).
+
+Synthesise ballet mocap, learn the motion model, render a frontal and a 45-degree
+video, track both with mixture and constant-velocity dynamics (and mixture without
+the distortion factor), and write a Markdown report with PNG figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from torchballet.errors import ConfigError
+
+__all__ = ["DemoConfig", "run_demo", "keypoint_errors"]
+
+_MARKER = ".torchballet-demo"
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Settings of the demo.
+
+    Attributes:
+        n_train: synthetic training sequences.
+        n_frames: frames of each test video.
+        n_particles: particles per video.
+        height: image height.
+        width: image width.
+        fps: frame rate of the synthetic data.
+    """
+
+    n_train: int = 10
+    n_frames: int = 300
+    n_particles: int = 512
+    height: int = 240
+    width: int = 320
+    fps: float = 25.0
+
+
+def keypoint_errors(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
+    """Mean 2-D distance of elbows and wrists per frame.
+
+    Args:
+        pred: keypoints with shape :math:`(T, A=2, 3, 2)`.
+        truth: keypoints with shape :math:`(T, A=2, 3, 2)`.
+
+    Returns:
+        per-frame mean pixel error of the 4 elbow/wrist points, shape :math:`(T,)`.
+    """
+    d = (pred[:, :, 1:] - truth[:, :, 1:]).norm(dim=-1)  # (T, 2, 2)
+    return d.mean(dim=(1, 2))
+
+
+def _prepare_out(out: Path) -> None:
+    if out.exists() and any(out.iterdir()) and not (out / _MARKER).exists():
+        raise ConfigError(
+            f"output folder {out} exists and was not made by torchballet demo; "
+            "choose another --out so nothing of yours is overwritten"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / _MARKER).write_text("made by torchballet demo\n")
+
+
+def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoConfig | None = None) -> int:
+    """Run the demo, writing figures, videos, the model and ``report.md`` into ``out``.
+
+    Returns:
+        the process exit code (0 on success).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from torchballet.body import ArmBody, Camera, keypoints_2d
+    from torchballet.data import synthetic_ballet
+    from torchballet.learn import fit_clips
+    from torchballet.likelihood import ImageLikelihood
+    from torchballet.render import render_video
+    from torchballet.render.io import write_video
+    from torchballet.render.overlay import draw_overlay
+    from torchballet.report.learn_plots import plot_segmentation, plot_vocabulary_graph
+    from torchballet.report.poses import plot_clip_segments, plot_standard_poses
+    from torchballet.track import Tracker
+
+    cfg = config or DemoConfig()
+    out = Path(out)
+    _prepare_out(out)
+    t_start = time.perf_counter()
+    body = ArmBody()
+    lines: list[str] = ["# torchballet demo report", ""]
+
+    # 1. Data.
+    clips = synthetic_ballet(n_sequences=cfg.n_train, fps=cfg.fps, seed=seed)
+    plot_standard_poses(out / "poses.png", body=body)
+    plot_clip_segments(clips[0], out / "train_clip_truth.png")
+    print(f"[1/4] synthetic ballet: {len(clips)} clips, {sum(c.n_frames for c in clips)} frames")
+
+    # 2. Learn.
+    t0 = time.perf_counter()
+    model = fit_clips(clips)
+    t_learn = time.perf_counter() - t0
+    model.save(out / "model.pt")
+    plot_vocabulary_graph(model, out / "vocabulary.png")
+    plot_segmentation(model, clips[0].angles[:, 0], out / "train_segmentation.png")
+    print(f"[2/4] learned {model.n_primitives} primitives in {t_learn:.1f} s")
+    print(model.summary())
+
+    # 3. Test videos: a held-out synthetic clip, frontal and 45 degrees.
+    test = synthetic_ballet(n_sequences=1, fps=cfg.fps, seed=seed + 1000)[0]
+    n_frames = min(cfg.n_frames, test.n_frames)
+    truth_angles = test.angles[:n_frames]
+    rows = []
+    curves: dict[str, torch.Tensor] = {}
+    arm_px: dict[str, float] = {}
+    for view, yaw in (("frontal", 0.0), ("45deg", math.pi / 4)):
+        cam = Camera.fit_to_image(body, cfg.height, cfg.width, yaw=yaw)
+        frames = render_video(truth_angles, body, cam, height=cfg.height, width=cfg.width, seed=seed)
+        write_video(out / f"video_{view}.mp4", frames, cfg.fps, overwrite=True)
+        truth_kp = keypoints_2d(truth_angles, body, cam)
+        arm_len = float((truth_kp[:, :, 1] - truth_kp[:, :, 0]).norm(dim=-1).mean()
+                        + (truth_kp[:, :, 2] - truth_kp[:, :, 1]).norm(dim=-1).mean())
+        arm_full = (body.upper_arm_length + body.forearm_length) * cam.scale
+        arm_px[view] = arm_full
+        for name, dyn, dist in (
+            ("mixture", "mixture", True),
+            ("constant_velocity", "constant_velocity", True),
+            ("mixture_no_distortion", "mixture", False),
+        ):
+            lik = ImageLikelihood(body, cam)
+            tracker = Tracker(model, lik, n_particles=cfg.n_particles, dynamics=dyn, distortion=dist, seed=seed)
+            t0 = time.perf_counter()
+            res = tracker.track(frames, truth_angles[0])
+            dt = time.perf_counter() - t0
+            err = keypoint_errors(res.keypoints[0], truth_kp)
+            curves[f"{view}/{name}"] = err
+            lost = float((err > 0.15 * arm_full).float().mean())
+            rows.append({
+                "view": view,
+                "dynamics": name,
+                "mean_error_px": round(float(err.mean()), 2),
+                "mean_error_pct_arm": round(100 * float(err.mean()) / arm_full, 2),
+                "lost_frames_pct": round(100 * lost, 1),
+                "fps": round(n_frames / dt, 1),
+            })
+            print(f"[3/4] {view:8s} {name:22s} error {float(err.mean()):6.2f} px "
+                  f"({100 * float(err.mean()) / arm_full:5.2f}% arm), lost {100 * lost:5.1f}%, "
+                  f"{n_frames / dt:6.1f} frames/s")
+            if name == "mixture":
+                keys = [0, n_frames // 4, n_frames // 2, 3 * n_frames // 4, n_frames - 1]
+                ov = draw_overlay(frames[keys], res.angles[0, keys], body, cam)
+                fig, axes = plt.subplots(1, len(keys), figsize=(3 * len(keys), 2.6))
+                for ax, k, img in zip(axes, keys, ov):
+                    ax.imshow(img.permute(1, 2, 0).clamp(0, 1).numpy())
+                    ax.set_title(f"frame {k}")
+                    ax.axis("off")
+                fig.tight_layout()
+                fig.savefig(out / f"overlay_{view}.png", dpi=90)
+                plt.close(fig)
+                probs = res.primitive_probs[0, :, 0]  # (T, K) right arm
+                fig, ax = plt.subplots(figsize=(9, 3))
+                ax.imshow(probs.T.numpy(), aspect="auto", origin="lower", cmap="viridis")
+                ax.set_xlabel("frame")
+                ax.set_ylabel("primitive")
+                ax.set_yticks(range(model.n_primitives))
+                ax.set_yticklabels([p.name for p in model.primitives], fontsize=6)
+                ax.set_title(f"primitive probabilities, right arm ({view})")
+                fig.tight_layout()
+                fig.savefig(out / f"primitive_probs_{view}.png", dpi=90)
+                plt.close(fig)
+        del arm_len
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.2), sharey=True)
+    for ax, view in zip(axes, ("frontal", "45deg")):
+        for key, err in curves.items():
+            if key.startswith(view):
+                ax.plot(100 * err.numpy() / arm_px[view], label=key.split("/")[1], lw=1)
+        ax.axhline(15, color="k", ls=":", lw=0.8)
+        ax.set_title(view)
+        ax.set_xlabel("frame")
+    axes[0].set_ylabel("keypoint error (% arm length)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "errors.png", dpi=90)
+    plt.close(fig)
+
+    # 4. Report.
+    (out / "metrics.json").write_text(json.dumps(rows, indent=2))
+    lines += [
+        f"Seed {seed}; {len(clips)} synthetic training clips at {cfg.fps:g} fps; "
+        f"test videos of {n_frames} frames, {cfg.n_particles} particles.",
+        "",
+        "## Standard poses", "", "![poses](poses.png)", "",
+        "## Learned model", "", "```", model.summary(), "```", "",
+        "![vocabulary](vocabulary.png)", "", "![segmentation](train_segmentation.png)", "",
+        "Ground truth of the same clip:", "", "![truth](train_clip_truth.png)", "",
+        "## Tracking", "",
+        "| view | dynamics | mean error (px) | error (% arm) | lost frames (%) | frames/s |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['view']} | {r['dynamics']} | {r['mean_error_px']} | {r['mean_error_pct_arm']} | "
+            f"{r['lost_frames_pct']} | {r['fps']} |"
+        )
+    lines += ["", "![errors](errors.png)", ""]
+    for view in ("frontal", "45deg"):
+        lines += [f"### {view}", "", f"![overlay](overlay_{view}.png)", "",
+                  f"![probs](primitive_probs_{view}.png)", ""]
+    (out / "report.md").write_text("\n".join(lines))
+    print("[4/4] report written to", out / "report.md")
+    print()
+    print(f"{'view':8s} {'dynamics':22s} {'err px':>7s} {'err %arm':>8s} {'lost %':>7s} {'fps':>6s}")
+    for r in rows:
+        print(f"{r['view']:8s} {r['dynamics']:22s} {r['mean_error_px']:7.2f} "
+              f"{r['mean_error_pct_arm']:8.2f} {r['lost_frames_pct']:7.1f} {r['fps']:6.1f}")
+    print(f"total time {time.perf_counter() - t_start:.1f} s")
+    return 0

@@ -1,0 +1,404 @@
+"""Particle dynamics: the learned primitive mixture and a constant-velocity baseline.
+
+:class:`MixtureDynamics` is the paper's motion model as a particle prior (section 4):
+each arm of each particle is in one primitive ``k`` at a phase in ``[0, 1)`` with a
+speed factor ``s``; within a primitive the angles follow the learned dynamics
+``theta_n = A theta_{n-1} + D + B w`` (section 3.4), pulled towards the primitive's
+mean trajectory at the current phase; at the primitive's end the next one is drawn
+from the transition matrix. Both arms share one model (the left arm is mirrored).
+
+:class:`ConstantVelocityDynamics` is the baseline of section 4.1: angles plus a
+velocity, both disturbed by Gaussian noise.
+
+Everything is vectorised over ``B`` videos, ``P`` particles and ``A`` arms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+
+from torchballet._checks import check_finite, check_shape
+from torchballet.errors import ConfigError, ShapeError
+from torchballet.learn.model import MotionModel
+
+__all__ = [
+    "MixtureConfig",
+    "MixtureState",
+    "MixtureDynamics",
+    "ConstantVelocityConfig",
+    "ConstantVelocityState",
+    "ConstantVelocityDynamics",
+    "mean_at_phase",
+]
+
+
+@dataclass(frozen=True)
+class MixtureConfig:
+    """Hyper-parameters of :class:`MixtureDynamics`.
+
+    Attributes:
+        pull: per-frame spring towards the mean trajectory at the particle's phase,
+            in ``[0, 1]`` (0 = pure learned dynamics, 1 = snap to the mean).
+        dynamics_weight: share in ``[0, 1]`` of the angle step taken from the learned
+            ``A, D``; the rest follows the mean trajectory's own step between phases.
+        noise_scale: factor on the learned noise ``B w``.
+        min_noise_std: radians of extra isotropic noise per joint and frame, so a
+            primitive with a tiny learned ``B`` still explores.
+        speed_walk_std: ``sigma_s`` of the speed random walk ``s ~ N(s_prev, sigma_s)``.
+        min_speed: lower clamp of the speed factor (keeps it positive).
+        max_speed: upper clamp of the speed factor.
+        init_std: radians of jitter around the initial angles.
+        init_temperature: radians; softness of the initial choice of primitive and
+            phase by distance to the mean trajectories.
+    """
+
+    pull: float = 0.2
+    dynamics_weight: float = 0.3
+    noise_scale: float = 1.0
+    min_noise_std: float = 0.01
+    speed_walk_std: float = 0.05
+    min_speed: float = 0.2
+    max_speed: float = 4.0
+    init_std: float = 0.02
+    init_temperature: float = 0.15
+
+    def __post_init__(self) -> None:
+        for name in ("pull", "dynamics_weight"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
+        for name in ("noise_scale", "min_noise_std", "speed_walk_std", "init_std"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ConfigError(f"MixtureConfig.{name} must be >= 0 and finite, got {v}")
+        if not 0 < self.min_speed < self.max_speed:
+            raise ConfigError(
+                f"MixtureConfig needs 0 < min_speed < max_speed, got {self.min_speed}, "
+                f"{self.max_speed}"
+            )
+        if not self.init_temperature > 0:
+            raise ConfigError(
+                f"MixtureConfig.init_temperature must be > 0, got {self.init_temperature}"
+            )
+
+
+class MixtureState(NamedTuple):
+    """Particles of the primitive mixture.
+
+    Attributes:
+        angles: joint angles, radians, :math:`(B, P, A, J)`.
+        primitive: primitive index per arm, long :math:`(B, P, A)`.
+        phase: position within the primitive in ``[0, 1)``, :math:`(B, P, A)`.
+        speed: speed factor ``s > 0``, :math:`(B, P, A)`.
+    """
+
+    angles: torch.Tensor
+    primitive: torch.Tensor
+    phase: torch.Tensor
+    speed: torch.Tensor
+
+
+def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``table[index]`` for a long ``index`` of any shape, via ``index_select``.
+
+    Advanced indexing of a 2-D+ table by a multi-dimensional index is orders of
+    magnitude slower on CPU with several threads; ``index_select`` is not.
+    """
+    out = table.index_select(0, index.reshape(-1))
+    return out.reshape(*index.shape, *table.shape[1:])
+
+
+def mean_at_phase(
+    means: torch.Tensor, lengths: torch.Tensor, primitive: torch.Tensor, phase: torch.Tensor
+) -> torch.Tensor:
+    """Mean trajectory of each particle's primitive at its phase (linear interpolation).
+
+    Args:
+        means: padded mean trajectories :math:`(K, L, J)`.
+        lengths: valid length of each, long :math:`(K,)`.
+        primitive: primitive indices, long, any shape :math:`(...)`.
+        phase: phases in ``[0, 1]`` with the shape of ``primitive``.
+
+    Returns:
+        angles with shape :math:`(..., J)`.
+    """
+    k, lmax, j = means.shape
+    last = (lengths[primitive] - 1).clamp_min(0)
+    pos = phase.clamp(0.0, 1.0) * last.to(phase.dtype)
+    lo = pos.floor().long().clamp(max=lmax - 1)
+    lo = torch.minimum(lo, last)
+    hi = torch.minimum(lo + 1, last)
+    frac = (pos - lo.to(pos.dtype)).unsqueeze(-1)
+    flat = means.reshape(k * lmax, j)
+    m_lo = _rows(flat, primitive * lmax + lo)
+    m_hi = _rows(flat, primitive * lmax + hi)
+    return m_lo + frac * (m_hi - m_lo)
+
+
+def _check_init(init_angles: torch.Tensor, n_joints: int, n_particles: int) -> None:
+    check_shape(init_angles, ("B", 2, n_joints), "init_angles")
+    check_finite(init_angles, "init_angles")
+    if n_particles < 1:
+        raise ConfigError(f"n_particles must be >= 1, got {n_particles}")
+
+
+class MixtureDynamics:
+    """The learned primitive mixture as particle dynamics, one discrete state per arm.
+
+    Per frame and arm: the speed walks ``s ~ N(s_prev, sigma_s)`` (clamped positive);
+    the phase advances by ``s / duration_k``; the angles take
+    ``n = s (L_k - 1) / duration_k`` steps of the learned dynamics (blended with the
+    mean trajectory's own step), are pulled towards the mean at the new phase, and get
+    noise ``sqrt(n) B w``. When the phase reaches 1 the next primitive is drawn from
+    the transition row and the phase restarts; static primitives hold their pose for
+    a duration drawn from their duration statistics.
+
+    Args:
+        model: the learned :class:`~torchballet.learn.model.MotionModel`.
+        config: hyper-parameters; defaults when ``None``.
+        dtype: floating type of the particle tensors.
+    """
+
+    def __init__(
+        self,
+        model: MotionModel,
+        config: MixtureConfig | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        self.config = config or MixtureConfig()
+        st = model.stacked(dtype)
+        k = st["means"].shape[0]
+        trans = st["transitions"]
+        if trans.shape != (k, k):
+            raise ShapeError(
+                f"model.transitions must have shape ({k}, {k}), got {tuple(trans.shape)}"
+            )
+        check_finite(trans, "model.transitions")
+        if bool((trans < 0).any()):
+            raise ConfigError("model.transitions has negative entries")
+        initial = st["initial"].clamp_min(0)
+        if not float(initial.sum()) > 0:
+            initial = torch.ones(k, dtype=dtype)
+        initial = initial / initial.sum()
+        # A row with no outgoing mass (a primitive seen only at sequence ends) restarts
+        # from the initial distribution instead of failing.
+        row = trans.sum(-1, keepdim=True)
+        trans = torch.where(row > 0, trans / row.clamp_min(1e-30), initial.expand(k, k))
+        self.means = st["means"]
+        self.lengths = st["lengths"].clamp_min(1)
+        self.A = st["A"]
+        self.D = st["D"]
+        self.B = st["B"]
+        self.is_static = st["is_static"]
+        self.transitions = trans
+        self.initial = initial
+        dur = st["duration_mean"].clamp_min(1.0)
+        self.duration = dur
+        # Normalised-trajectory steps per frame at speed 1 (1 for one-pose primitives).
+        steps = (self.lengths - 1).to(dtype) / dur
+        self.steps_per_frame = torch.where(self.lengths > 1, steps, torch.ones_like(steps))
+        # Spread of the speed drawn on entry: the learned speed spread for moves, the
+        # relative duration spread for holds (a hold lasts duration_mean / s frames).
+        rel_dur = st["duration_std"].clamp_min(0) / dur
+        self.entry_speed_std = torch.where(self.is_static, rel_dur, st["speed_std"].clamp_min(0))
+        self.n_primitives = int(k)
+        self.n_joints = int(self.means.shape[-1])
+        self.dtype = dtype
+
+    def _draw_speed(
+        self, primitive: torch.Tensor, generator: torch.Generator | None
+    ) -> torch.Tensor:
+        c = self.config
+        z = torch.randn(primitive.shape, generator=generator, dtype=self.dtype)
+        return (1.0 + self.entry_speed_std[primitive] * z).clamp(c.min_speed, c.max_speed)
+
+    def initialize(
+        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None = None
+    ) -> MixtureState:
+        """Particles around the initial angles, primitive and phase chosen softly.
+
+        Each particle's primitive and phase are sampled with probability
+        ``exp(-d^2 / (2 tau^2))`` over all points of all mean trajectories, ``d`` the
+        distance to the initial angles of that arm, each primitive's points sharing one
+        unit of mass (long primitives are not favoured).
+
+        Args:
+            init_angles: radians with shape :math:`(B, A, J)`.
+            n_particles: ``P``.
+            generator: source of randomness.
+
+        Returns:
+            the :class:`MixtureState` with tensors :math:`(B, P, A, ...)`.
+        """
+        _check_init(init_angles, self.n_joints, n_particles)
+        c = self.config
+        init = init_angles.to(self.dtype)
+        b, a, j = init.shape
+        k, lmax, _ = self.means.shape
+        d2 = ((init.reshape(b, a, 1, 1, j) - self.means) ** 2).sum(-1)  # (B, A, K, L)
+        valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)  # (K, L)
+        logits = -d2 / (2 * c.init_temperature**2) - self.lengths.to(self.dtype).log().unsqueeze(1)
+        logits = logits.masked_fill(~valid, -math.inf).reshape(b * a, k * lmax)
+        probs = torch.softmax(logits, dim=-1)
+        flat = torch.multinomial(probs, n_particles, replacement=True, generator=generator)
+        flat = flat.reshape(b, a, n_particles).transpose(1, 2)  # (B, P, A)
+        prim = flat // lmax
+        pos = (flat % lmax).to(self.dtype)
+        last = (self.lengths[prim] - 1).to(self.dtype)
+        jitter = torch.rand(prim.shape, generator=generator, dtype=self.dtype)
+        one_pose = last < 1
+        phase = torch.where(one_pose, jitter, (pos + jitter - 0.5) / last.clamp_min(1.0))
+        phase = phase.clamp(0.0, 1.0 - 1e-4)
+        noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
+        angles = init.unsqueeze(1) + c.init_std * noise
+        return MixtureState(angles, prim, phase, self._draw_speed(prim, generator))
+
+    def predict(
+        self, state: MixtureState, generator: torch.Generator | None = None
+    ) -> MixtureState:
+        """Advance every particle and arm by one frame.
+
+        Args:
+            state: the particles, tensors :math:`(B, P, A, ...)`.
+            generator: source of randomness.
+
+        Returns:
+            the moved particles.
+        """
+        c = self.config
+        th, k, ph, s = state
+        z_s = torch.randn(s.shape, generator=generator, dtype=s.dtype)
+        s = (s + c.speed_walk_std * z_s).clamp(c.min_speed, c.max_speed)
+        dphase = s / self.duration[k]
+        ph_new = ph + dphase
+        n = (s * self.steps_per_frame[k]).unsqueeze(-1)  # normalised steps this frame
+        m_old = mean_at_phase(self.means, self.lengths, k, ph)
+        m_new = mean_at_phase(self.means, self.lengths, k, ph_new)
+        learned = torch.einsum("...ij,...j->...i", _rows(self.A, k), th) + _rows(self.D, k) - th
+        step = c.dynamics_weight * n * learned + (1.0 - c.dynamics_weight) * (m_new - m_old)
+        pred = th + step
+        pred = pred + c.pull * (m_new - pred)
+        w = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        w2 = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        noise = torch.einsum("...ij,...j->...i", _rows(self.B, k), w) * (n.sqrt() * c.noise_scale)
+        pred = pred + noise + c.min_noise_std * w2
+        # Section 3.5: at a primitive's end the next is drawn from the transition row.
+        ended = ph_new >= 1.0
+        if bool(ended.any()):
+            k_old = k[ended]
+            k_next = torch.multinomial(
+                _rows(self.transitions, k_old), 1, generator=generator
+            ).squeeze(-1)
+            carry = (ph_new[ended] - 1.0) * self.duration[k_old] / self.duration[k_next]
+            k = k.clone()
+            k[ended] = k_next
+            ph_new = ph_new.clone()
+            ph_new[ended] = carry.clamp(0.0, 1.0 - 1e-4)
+            s = s.clone()
+            s[ended] = self._draw_speed(k_next, generator)
+        return MixtureState(pred, k, ph_new, s)
+
+    def angles(self, state: MixtureState) -> torch.Tensor:
+        """Joint angles :math:`(B, P, A, J)` of the particles."""
+        return state.angles
+
+    def primitive(self, state: MixtureState) -> torch.Tensor:
+        """Primitive index per particle and arm, long :math:`(B, P, A)`."""
+        return state.primitive
+
+
+@dataclass(frozen=True)
+class ConstantVelocityConfig:
+    """Hyper-parameters of :class:`ConstantVelocityDynamics`.
+
+    Attributes:
+        position_std: radians of noise on the angles per frame.
+        velocity_std: radians per frame of noise on the velocity per frame.
+        damping: factor in ``[0, 1]`` on the velocity each frame (1 = constant velocity).
+        init_std: radians of jitter around the initial angles.
+    """
+
+    position_std: float = 0.03
+    velocity_std: float = 0.01
+    damping: float = 1.0
+    init_std: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("position_std", "velocity_std", "init_std"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ConfigError(f"ConstantVelocityConfig.{name} must be >= 0, got {v}")
+        if not 0.0 <= self.damping <= 1.0:
+            raise ConfigError(
+                f"ConstantVelocityConfig.damping must be in [0, 1], got {self.damping}"
+            )
+
+
+class ConstantVelocityState(NamedTuple):
+    """Particles of the constant-velocity baseline.
+
+    Attributes:
+        angles: joint angles, radians, :math:`(B, P, A, J)`.
+        velocity: radians per frame, :math:`(B, P, A, J)`.
+    """
+
+    angles: torch.Tensor
+    velocity: torch.Tensor
+
+
+class ConstantVelocityDynamics:
+    """Constant-velocity baseline (section 4.1): ``theta += v + e``, ``v += u``.
+
+    Args:
+        config: hyper-parameters; defaults when ``None``.
+        n_joints: ``J``.
+        dtype: floating type of the particle tensors.
+    """
+
+    n_primitives = 0
+
+    def __init__(
+        self,
+        config: ConstantVelocityConfig | None = None,
+        n_joints: int = 4,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        self.config = config or ConstantVelocityConfig()
+        self.n_joints = n_joints
+        self.dtype = dtype
+
+    def initialize(
+        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None = None
+    ) -> ConstantVelocityState:
+        """Particles around the initial angles, at rest.
+
+        Args:
+            init_angles: radians with shape :math:`(B, A, J)`.
+            n_particles: ``P``.
+            generator: source of randomness.
+        """
+        _check_init(init_angles, self.n_joints, n_particles)
+        init = init_angles.to(self.dtype)
+        b, a, j = init.shape
+        noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
+        angles = init.unsqueeze(1) + self.config.init_std * noise
+        return ConstantVelocityState(angles, torch.zeros_like(angles))
+
+    def predict(
+        self, state: ConstantVelocityState, generator: torch.Generator | None = None
+    ) -> ConstantVelocityState:
+        """Advance every particle by one frame."""
+        c = self.config
+        th, v = state
+        u = torch.randn(v.shape, generator=generator, dtype=v.dtype)
+        e = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        v = c.damping * v + c.velocity_std * u
+        return ConstantVelocityState(th + v + c.position_std * e, v)
+
+    def angles(self, state: ConstantVelocityState) -> torch.Tensor:
+        """Joint angles :math:`(B, P, A, J)` of the particles."""
+        return state.angles

@@ -1,0 +1,176 @@
+"""A generic batched CONDENSATION step over ``(B, P)`` particles.
+
+``B`` independent videos times ``P`` particles move in one tensor pass:
+predict (the dynamics), weight (the measurement model's log-likelihood), normalise by
+``logsumexp``, and resample the rows whose effective sample size fell too low
+(Isard and Blake's CONDENSATION; the paper's section 4).
+
+Rows whose log-likelihoods are all ``-inf`` (or NaN, read as ``-inf``) are
+*degenerate*: they keep their previous weights, are flagged in the result, add
+nothing to the log-evidence, and the filter goes on from the predicted particles,
+so no NaN ever propagates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol, TypeVar, runtime_checkable
+
+import torch
+
+from torchballet.track.resampling import Resampler, normalize_log_weights, resample_if_needed
+
+__all__ = [
+    "MeasurementModel",
+    "DynamicsModel",
+    "StepResult",
+    "gather_particles",
+    "reweight",
+    "condensation_step",
+]
+
+S = TypeVar("S", bound=tuple)  # a NamedTuple of tensors with leading dims (B, P)
+
+
+@runtime_checkable
+class MeasurementModel(Protocol):
+    """What the filter needs of a likelihood.
+
+    ``prepare`` turns one time step's raw observations of the ``B`` videos (frames
+    ``(B, 3, H, W)``, or joint angles ``(B, A, J)``) into whatever ``log_likelihood``
+    reads; ``log_likelihood`` scores particle angles ``(B, P, A, J)`` and returns log
+    values ``(B, P)``.
+    """
+
+    def prepare(self, observations: Any) -> Any:
+        """Per-frame precomputation for the ``B`` videos."""
+        ...
+
+    def log_likelihood(self, angles: torch.Tensor, observation: Any) -> torch.Tensor:
+        """Log-likelihood ``(B, P)`` of particle angles ``(B, P, A, J)``."""
+        ...
+
+
+class DynamicsModel(Protocol[S]):
+    """What the filter needs of the dynamics: start, move, and read angles."""
+
+    def initialize(
+        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None
+    ) -> S:
+        """Particles around ``init_angles`` ``(B, A, J)``."""
+        ...
+
+    def predict(self, state: S, generator: torch.Generator | None) -> S:
+        """One frame of the dynamics."""
+        ...
+
+    def angles(self, state: S) -> torch.Tensor:
+        """Joint angles ``(B, P, A, J)`` of the particles."""
+        ...
+
+
+class StepResult(NamedTuple):
+    """One filter step.
+
+    Attributes:
+        state: the weighted particles (after predict, before resampling).
+        log_weights: their normalised posterior log-weights :math:`(B, P)`.
+        next_state: the particles to predict from next (resampled rows gathered).
+        next_log_weights: their log-weights :math:`(B, P)` (uniform where resampled).
+        log_evidence: this frame's ``log p(z_t | z_{<t})`` :math:`(B,)`, 0 where degenerate.
+        ess: effective sample size of ``log_weights`` :math:`(B,)`.
+        degenerate: rows where every likelihood was ``-inf``/NaN :math:`(B,)` bool.
+        resampled: rows that were resampled :math:`(B,)` bool.
+    """
+
+    state: Any
+    log_weights: torch.Tensor
+    next_state: Any
+    next_log_weights: torch.Tensor
+    log_evidence: torch.Tensor
+    ess: torch.Tensor
+    degenerate: torch.Tensor
+    resampled: torch.Tensor
+
+
+def gather_particles(state: S, indices: torch.Tensor) -> S:
+    """Select particles by ancestor index in every field of a particle state.
+
+    Args:
+        state: a NamedTuple of tensors, each with leading dims :math:`(B, P, ...)`.
+        indices: ancestor indices with shape :math:`(B, P)`.
+
+    Returns:
+        the state with ``field[b, i] = old_field[b, indices[b, i]]``.
+    """
+    out = []
+    for t in state:
+        idx = indices.reshape(*indices.shape, *([1] * (t.dim() - 2))).expand(
+            *indices.shape, *t.shape[2:]
+        )
+        out.append(torch.gather(t, 1, idx))
+    return type(state)(*out)
+
+
+def reweight(
+    log_weights: torch.Tensor, log_likelihood: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Multiply weights by likelihoods in log space and normalise, guarding dead rows.
+
+    Args:
+        log_weights: prior log-weights with shape :math:`(B, P)`.
+        log_likelihood: log-likelihoods with shape :math:`(B, P)`; NaN and ``+inf``
+            are read as ``-inf`` (an invalid score is no evidence for a particle).
+
+    Returns:
+        ``(log_weights, log_evidence, degenerate)``: normalised posterior log-weights
+        :math:`(B, P)`, the frame's log-evidence :math:`(B,)` (0 in degenerate rows),
+        and the bool mask :math:`(B,)` of rows where no particle had a finite score;
+        those keep the (normalised) prior weights.
+    """
+    prior = normalize_log_weights(log_weights)
+    ll = torch.nan_to_num(
+        log_likelihood.to(prior.dtype), nan=-math.inf, posinf=-math.inf, neginf=-math.inf
+    )
+    joint = prior + ll
+    lse = torch.logsumexp(joint, dim=-1)
+    degenerate = ~torch.isfinite(lse)
+    safe = torch.where(degenerate, torch.zeros_like(lse), lse)
+    post = torch.where(degenerate.unsqueeze(1), prior, joint - safe.unsqueeze(1))
+    return post, safe, degenerate
+
+
+def condensation_step(
+    state: S,
+    log_weights: torch.Tensor,
+    *,
+    log_likelihood: Callable[[S], torch.Tensor],
+    predict: Callable[[S], S] | None = None,
+    resampler: str | Resampler = "systematic",
+    ess_threshold: float = 0.5,
+    generator: torch.Generator | None = None,
+) -> StepResult:
+    """One batched CONDENSATION step: predict, weight, normalise, resample.
+
+    Args:
+        state: particles, a NamedTuple of tensors with leading dims :math:`(B, P)`.
+        log_weights: their log-weights with shape :math:`(B, P)`.
+        log_likelihood: scores a state, returning :math:`(B, P)` log values.
+        predict: the dynamics for one frame; ``None`` skips prediction (first frame).
+        resampler: resampling scheme name or function.
+        ess_threshold: resample rows with ESS below ``ess_threshold * P``.
+        generator: source of randomness for resampling (the caller's closures use
+            their own, usually the same one).
+
+    Returns:
+        the :class:`StepResult`.
+    """
+    if predict is not None:
+        state = predict(state)
+    ll = log_likelihood(state)
+    post, evidence, degenerate = reweight(log_weights, ll)
+    ess = torch.exp(-torch.logsumexp(2.0 * post, dim=-1))
+    idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
+    next_state = gather_particles(state, idx) if bool(resampled.any()) else state
+    return StepResult(state, post, next_state, next_lw, evidence, ess, degenerate, resampled)
