@@ -264,7 +264,7 @@ def side_by_side(*videos: torch.Tensor, gap: int = 4, fill: float = 1.0) -> torc
         fill: grey level of the gaps and of the padding below shorter videos.
 
     Returns:
-        float32 with shape :math:`(T, 3, \\max_i H_i, \\sum_i W_i + gap (n - 1))`.
+        float32 with shape ``(T, 3, max H_i, sum W_i + gap * (n - 1))``.
 
     Example:
         >>> side_by_side(torch.zeros(2, 3, 10, 20), torch.zeros(2, 3, 16, 8), gap=2).shape

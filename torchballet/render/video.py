@@ -197,11 +197,11 @@ def _torso_shapes(body: ArmBody, camera: Camera, style: RenderStyle) -> list[_Ca
     hips = torch.tensor([0.0, -body.torso_height, 0.0])
     feet = torch.tensor([0.0, -body.torso_height - 0.8, 0.0])
     shapes.append(
-        _Capsule(cam(top), cam(hips), s * half_w, s * half_w * 0.93, cloth, caps=False,
+        _Capsule(cam(top), cam(hips), s * half_w, s * half_w, cloth, caps=False,
                  depth_ratio=half_d / half_w, m_per_px=mpp)
     )
     shapes.append(
-        _Capsule(cam(hips), cam(feet), s * half_w * 0.93, s * half_w * 0.8, style.legs,
+        _Capsule(cam(hips), cam(feet), s * half_w * 0.95, s * half_w * 0.8, style.legs,
                  caps=False, depth_ratio=half_d / half_w, m_per_px=mpp)
     )
     # Shoulder yoke: rounds the shoulders and hides the torso's flat top.
