@@ -84,7 +84,7 @@ class Baseline:
         self.bins = cfg.bins
         self.eps = cfg.kl_eps
         rgb = (frame.permute(1, 2, 0).numpy() * 255).astype(np.uint8)
-        self.ref = self._histograms(self._colour(rgb), ref_pose)
+        self.ref = self._histograms(self._colour(rgb), self._project(ref_pose))
 
     def _colour(self, rgb: np.ndarray) -> np.ndarray:
         f = rgb.astype(np.float32) / 255.0
@@ -92,11 +92,15 @@ class Baseline:
         chroma = (f[..., :2] + 0.05 / 3) / (total + 0.05)
         return np.concatenate([chroma, total / 3], -1).clip(0, 1).astype(np.float32)
 
-    def _block_polys(self, pose: torch.Tensor) -> np.ndarray:
+    def _project(self, pose: torch.Tensor) -> np.ndarray:
+        """The particle's 8 boundary lines, (4, side, end, uv) pixels."""
+        proj = project_limbs(pose[None].double(), self.lik.body, self.lik.camera)
+        return proj.boundaries[0].numpy()
+
+    def _block_polys(self, boundaries: np.ndarray) -> np.ndarray:
         # corners of each limb's blocks in pixels: (4, n_blocks, 4, 2)
         c = self.lik.config
-        proj = project_limbs(pose[None].double(), self.lik.body, self.lik.camera)
-        top, bot = proj.boundaries[0, :, 0].numpy(), proj.boundaries[0, :, 1].numpy()
+        top, bot = boundaries[:, 0], boundaries[:, 1]
         polys = []
         for limb in range(4):
             blocks = []
@@ -112,8 +116,8 @@ class Baseline:
             polys.append(blocks)
         return np.asarray(polys, np.float32)
 
-    def _histograms(self, colour: np.ndarray, pose: torch.Tensor) -> np.ndarray:
-        polys = self._block_polys(pose)
+    def _histograms(self, colour: np.ndarray, boundaries: np.ndarray) -> np.ndarray:
+        polys = self._block_polys(boundaries)
         hists = np.zeros((4, polys.shape[1], self.bins**3), np.float32)
         for limb in range(4):
             for k, poly in enumerate(polys[limb]):
@@ -135,9 +139,9 @@ class Baseline:
         dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
         return dist, self._colour(rgb)
 
-    def score(self, pose: torch.Tensor, dist: np.ndarray, colour: np.ndarray) -> float:
-        proj = project_limbs(pose[None].double(), self.lik.body, self.lik.camera)
-        lines = proj.boundaries[0].reshape(8, 2, 2).numpy()
+    def score(self, boundaries: np.ndarray, dist: np.ndarray, colour: np.ndarray) -> float:
+        """One particle's log-likelihood from its boundary lines ``(4, 2, 2, 2)``."""
+        lines = boundaries.reshape(8, 2, 2)
         edge = 0.0
         for line in lines:  # mean distance to the nearest edge pixel along the line
             n = max(2, int(np.hypot(*(line[1] - line[0]))))
@@ -145,7 +149,7 @@ class Baseline:
             x = pts[:, 0].clip(0, W - 1)
             y = pts[:, 1].clip(0, H - 1)
             edge -= float(dist[y, x].mean()) / self.lik.config.spring_sigma
-        obs = self._histograms(colour, pose)
+        obs = self._histograms(colour, boundaries)
         p_ref = (self.ref + self.eps) / (1 + self.ref.shape[-1] * self.eps)
         q = (obs + self.eps) / (1 + obs.shape[-1] * self.eps)
         kl = float((p_ref * (np.log(p_ref) - np.log(q))).sum())
@@ -219,7 +223,9 @@ def main() -> None:
     base = Baseline(lik, frames[0], TRUE_POSE)
     ang = particles(1, n_baseline)[0]
     dist, colour = base.prepare(frames[0])
-    t_base = best_of(lambda: [base.score(a, dist, colour) for a in ang], max(1, repeats // 2))
+    # The projection is batched (torch) so the baseline's loop holds only the image work.
+    bounds = project_limbs(ang.double(), body, cam).boundaries.numpy()
+    t_base = best_of(lambda: [base.score(b, dist, colour) for b in bounds], max(1, repeats // 2))
     base_rate = n_baseline / t_base
     out["baseline_evals_per_s"] = base_rate
     out["baseline_evals_per_cpu_s"] = n_baseline / CPU_TIMES[-1]

@@ -43,7 +43,9 @@ def bench_model(k: int = 12, length: int = 20, seed: int = 0) -> MotionModel:
         if kind == "static":
             mean = a.unsqueeze(0)
         prims.append(
-            Primitive(f"p{i}", kind, mean, 0.95 * eye, 0.05 * mean[0], 0.01 * eye, float(length), 3.0, 0.1)
+            Primitive(
+                f"p{i}", kind, mean, 0.95 * eye, 0.05 * mean[0], 0.01 * eye, float(length), 3.0, 0.1
+            )
         )
     trans = torch.rand(k, k, generator=g)
     trans = trans / trans.sum(1, keepdim=True)
@@ -54,7 +56,7 @@ def truth_angles(model: MotionModel, n_frames: int, seed: int = 0) -> torch.Tens
     """A walk through the primitives' mean trajectories, (T, 2, 4)."""
     rng = random.Random(seed)
     out = []
-    for arm in range(2):
+    for _arm in range(2):
         seq: list[torch.Tensor] = []
         while len(seq) < n_frames:
             seq.extend(model.primitives[rng.randrange(model.n_primitives)].mean.repeat(2, 1)[:20])
@@ -62,7 +64,9 @@ def truth_angles(model: MotionModel, n_frames: int, seed: int = 0) -> torch.Tens
     return torch.stack(out, 1)
 
 
-def time_tracker(model: MotionModel, lik: object, obs: torch.Tensor, init: torch.Tensor, p: int, reps: int) -> float:
+def time_tracker(
+    model: MotionModel, lik: object, obs: torch.Tensor, init: torch.Tensor, p: int, reps: int
+) -> float:
     """Best-of-``reps`` frames per second of ``Tracker.track``."""
     tr = Tracker(model, lik, n_particles=p, seed=0)  # type: ignore[arg-type]
     tr.track(obs[..., :3, :, :, :] if obs.dim() == 5 else obs[..., :3, :, :], init)  # warm-up
@@ -75,7 +79,9 @@ def time_tracker(model: MotionModel, lik: object, obs: torch.Tensor, init: torch
     return n / best
 
 
-def baseline_loop(model: MotionModel, obs: np.ndarray, init: np.ndarray, p: int, std: float, seed: int = 0) -> float:
+def baseline_loop(
+    model: MotionModel, obs: np.ndarray, init: np.ndarray, p: int, std: float, seed: int = 0
+) -> float:
     """Frames/s of a per-particle Python-loop filter with the same dynamics and likelihood."""
     dyn = MixtureDynamics(model, MixtureConfig())
     means, lengths = dyn.means.numpy(), dyn.lengths.numpy()
@@ -86,7 +92,10 @@ def baseline_loop(model: MotionModel, obs: np.ndarray, init: np.ndarray, p: int,
     rng = np.random.default_rng(seed)
     k_n = means.shape[0]
     parts = [
-        [[init[a] + c.init_std * rng.standard_normal(4), int(rng.integers(k_n)), 0.0, 1.0] for a in range(2)]
+        [
+            [init[a] + c.init_std * rng.standard_normal(4), int(rng.integers(k_n)), 0.0, 1.0]
+            for a in range(2)
+        ]
         for _ in range(p)
     ]
 
@@ -107,10 +116,16 @@ def baseline_loop(model: MotionModel, obs: np.ndarray, init: np.ndarray, p: int,
                 ph2 = ph + s / dur[k]
                 n = s * steps[k]
                 m0, m1 = mean_at(k, ph), mean_at(k, ph2)
-                step = c.dynamics_weight * n * (a_m[k] @ th + d_m[k] - th) + (1 - c.dynamics_weight) * (m1 - m0)
+                step = c.dynamics_weight * n * (a_m[k] @ th + d_m[k] - th) + (
+                    1 - c.dynamics_weight
+                ) * (m1 - m0)
                 th = th + step
                 th = th + c.pull * (m1 - th)
-                th = th + math.sqrt(n) * (b_m[k] @ rng.standard_normal(4)) + c.min_noise_std * rng.standard_normal(4)
+                th = (
+                    th
+                    + math.sqrt(n) * (b_m[k] @ rng.standard_normal(4))
+                    + c.min_noise_std * rng.standard_normal(4)
+                )
                 if ph2 >= 1.0:
                     k = int(rng.choice(k_n, p=trans[k]))
                     ph2 = 0.0
@@ -181,7 +196,9 @@ def main() -> None:
             runs = [(1, 512), (8, 512)] + [(1, p) for p in (128, 2048)]
             for b, p in runs:
                 v = frames.unsqueeze(0).expand(b, -1, -1, -1, -1).contiguous()
-                image[f"B{b}_P{p}"] = round(time_tracker(model, ImageLikelihood(body, cam), v, truth[0], p, 1), 2)
+                image[f"B{b}_P{p}"] = round(
+                    time_tracker(model, ImageLikelihood(body, cam), v, truth[0], p, 1), 2
+                )
             out["image_likelihood_fps"] = image
             out["target_fps_P512"] = 50
     print(json.dumps(out, indent=2))

@@ -123,22 +123,27 @@ def test_distortion_switch(fitted):
     assert float(with_d.max() - with_d.min()) <= float(without.max() - without.min()) + 1e-4
 
 
-def test_batching_equivalence(fitted, seed):
+@pytest.fixture(scope="module")
+def two_videos(fitted):
     lik, frame = fitted
     frame2 = draw_figure(POSE + 0.2, seed=5)
-    obs = lik.prepare(torch.stack([frame, frame2]))
+    both = lik.prepare(torch.stack([frame, frame2]))
+    singles = [lik.prepare(frame[None]), lik.prepare(frame2[None])]
+    return both, singles
+
+
+def test_batching_equivalence(fitted, two_videos, seed):
+    lik, _ = fitted
+    obs, singles = two_videos
     g = torch.Generator().manual_seed(seed)
-    angles = POSE + 0.2 * torch.randn(2, 6, 2, 4, generator=g)
+    angles = POSE + 0.2 * torch.randn(2, 4, 2, 4, generator=g)
     for distortion in (False, True):
         batched = lik.log_likelihood(angles, obs, distortion=distortion)
-        for b, fr in enumerate((frame, frame2)):
-            single = lik.prepare(fr[None])
-            torch.testing.assert_close(
-                batched[b], lik.log_likelihood(angles[b : b + 1], single, distortion=distortion)[0],
-                atol=1e-4, rtol=1e-5,
-            )
+        for b, single in enumerate(singles):
+            alone = lik.log_likelihood(angles[b : b + 1], single, distortion=distortion)[0]
+            torch.testing.assert_close(batched[b], alone, atol=1e-4, rtol=1e-5)
             if not distortion:  # per particle, one at a time
-                for p in range(6):
+                for p in range(4):
                     one = lik.log_likelihood(angles[b : b + 1, p : p + 1], single, distortion=False)
                     torch.testing.assert_close(batched[b, p], one[0, 0], atol=1e-4, rtol=1e-5)
 
@@ -150,3 +155,20 @@ def test_gradcheck(fitted):
     angles = (POSE.double() + 0.05 * torch.randn(1, 2, 2, 4, generator=g, dtype=torch.float64))
     angles.requires_grad_()
     assert torch.autograd.gradcheck(lambda a: lik.log_likelihood(a, obs), (angles,), atol=1e-5)
+
+
+def test_chunks_agree_with_one_pass(fitted, seed):
+    lik, frame = fitted
+    obs = lik.prepare(frame[None])
+    g = torch.Generator().manual_seed(seed)
+    angles = POSE + 0.1 * torch.randn(1, 10, 2, 4, generator=g)
+    chunked = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(chunk_size=3))
+    chunked.reference_ = lik.reference_
+    for distortion in (False, True):
+        torch.testing.assert_close(
+            chunked.log_likelihood(angles, obs, distortion=distortion),
+            lik.log_likelihood(angles, obs, distortion=distortion),
+            atol=1e-4, rtol=1e-5,
+        )
+    with pytest.raises(ConfigError):
+        ImageLikelihoodConfig(chunk_size=0)

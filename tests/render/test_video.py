@@ -92,6 +92,8 @@ def test_nan_angles_name_the_frame() -> None:
         {"noise_std": float("nan")},
         {"thickness_scale": 0.0},
         {"blur_subframes": 0},
+        {"shutter": 0.0},
+        {"shutter": 1.5},
     ],
 )
 def test_bad_options(kw: dict[str, object]) -> None:

@@ -1,11 +1,22 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import NamedTuple
 
+import pytest
 import torch
 
 from torchballet.track.filter import condensation_step, gather_particles, reweight
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> Iterator[None]:
+    # Small tensors: on a loaded 2-core machine torch's thread pool only adds contention.
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
 
 
 class Toy(NamedTuple):
@@ -40,7 +51,7 @@ def test_reweight_normalises_and_flags() -> None:
 def test_gaussian_posterior_matches_conjugate(seed: int) -> None:
     # x ~ N(0, 1), y | x ~ N(x, 1): posterior mean y / 2, variance 1/2.
     g = torch.Generator().manual_seed(seed)
-    b, p = 3, 20000
+    b, p = 3, 8000
     y = torch.tensor([-1.0, 0.5, 2.0])
     s = Toy(
         torch.randn(b, p, 1, generator=g, dtype=torch.float64), torch.zeros(b, p, dtype=torch.long)

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -11,6 +12,16 @@ from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueR
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> Iterator[None]:
+    # Small tensors: on a loaded 2-core machine torch's thread pool only adds contention.
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
 
 L = 15  # frames per primitive
 
@@ -221,3 +232,99 @@ def test_segments_from_probs() -> None:
     p[0, :2, 1, 0] = 1
     p[0, 2:, 1, 1] = 1
     assert segments_from_probs(p) == [[[(0, 5, 2)], [(0, 2, 0), (2, 5, 1)]]]
+
+
+def _moving_truth(n: int) -> torch.Tensor:
+    # right arm raises sideways, left arm bends the elbow: both clearly visible frontally
+    t = torch.linspace(0, 1, n)
+    a = torch.zeros(n, 2, 4)
+    a[:, 0, 2] = 0.6 * t
+    a[:, 1, 3] = 0.8 * t
+    return a
+
+
+def _image_model(truth: torch.Tensor) -> MotionModel:
+    eye = torch.eye(4)
+    prims = [
+        Primitive(
+            f"arm{a}",
+            "dynamic",
+            truth[:, a],
+            eye,
+            truth[1, a] - truth[0, a],
+            0.01 * eye,
+            float(truth.shape[0]),
+            1.0,
+            0.1,
+        )
+        for a in range(2)
+    ]
+    return MotionModel(prims, torch.full((2, 2), 0.5), torch.full((2,), 0.5), fps=25.0)
+
+
+def test_end_to_end_image_likelihood() -> None:
+    image = pytest.importorskip("torchballet.likelihood.image")
+    render = pytest.importorskip("torchballet.render")
+    body = ArmBody()
+    cam = Camera.fit_to_image(body, 60, 80)
+    truth = _moving_truth(6)
+    frames = render.render_video(truth, body, cam, height=60, width=80, seed=0)
+    res = Tracker(_image_model(truth), image.ImageLikelihood(body, cam), n_particles=48).track(
+        frames, truth[0]
+    )
+    assert res.keypoints is not None
+    kp = keypoints_2d_of(truth, body, cam)
+    err = (res.keypoints[0] - kp)[:, :, 1:].norm(dim=-1).mean()
+    arm_px = body.arm_length * cam.scale
+    assert float(err) < 0.15 * arm_px
+    assert not res.degenerate.any()
+
+
+def keypoints_2d_of(angles: torch.Tensor, body: ArmBody, cam: Camera) -> torch.Tensor:
+    from torchballet.body import keypoints_2d
+
+    return keypoints_2d(angles, body, cam)
+
+
+def test_track_command(tmp_path: Any) -> None:
+    pytest.importorskip("torchballet.likelihood.image")
+    render = pytest.importorskip("torchballet.render")
+    import argparse
+    import json
+
+    from torchballet.commands import track as track_cmd
+
+    body = ArmBody()
+    cam = Camera.fit_to_image(body, 60, 80)
+    truth = _moving_truth(3)
+    video = tmp_path / "clip"  # a folder of PNGs: lossless, no codec needed
+    render.write_video(video, render.render_video(truth, body, cam, height=60, width=80), 25.0)
+    _image_model(truth).save(tmp_path / "model.pt")
+    (tmp_path / "init.json").write_text(json.dumps(truth[0].tolist()))
+    parser = argparse.ArgumentParser()
+    track_cmd.register(parser.add_subparsers(dest="command"))
+    out = tmp_path / "out"
+    argv = [
+        "track",
+        str(video),
+        "--model",
+        str(tmp_path / "model.pt"),
+        "--init",
+        str(tmp_path / "init.json"),
+        "--out",
+        str(out),
+        "--particles",
+        "16",
+        "--no-progress",
+    ]
+    args = parser.parse_args(argv)
+    assert args.func(args) == 0
+    doc = json.loads((out / "track.json").read_text())
+    assert len(doc["angles"]) == 3 and len(doc["keypoints"][0]) == 2
+    assert (out / "track.npz").is_file() and (out / "primitive_probs.png").is_file()
+    # existing outputs are not overwritten without --overwrite
+    assert args.func(parser.parse_args(argv)) == 2
+    assert args.func(parser.parse_args([*argv, "--overwrite"])) == 0
+    bad = tmp_path / "bad.json"
+    bad.write_text("[[1, 2, 3]]")
+    assert args.func(parser.parse_args([*argv[:5], str(bad), *argv[6:], "--overwrite"])) == 2

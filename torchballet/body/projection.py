@@ -120,7 +120,7 @@ def project_limbs(
             "blocks_along, blocks_across, samples_along and samples_across must be >= 1, got "
             f"{(blocks_along, blocks_across, samples_along, samples_across)}"
         )
-    dtype = angles.dtype
+    dtype, dev = angles.dtype, angles.device
     joints = project_points(forward_kinematics(angles, body), camera)  # (..., 2, 3, 2)
     # Limbs arm-major: (shoulder, elbow), (elbow, wrist) for each arm.
     starts = joints[..., :2, :]  # (..., 2, 2, 2)
@@ -133,23 +133,22 @@ def project_limbs(
     direction = vec / length
     normal = torch.stack([-direction[..., 1], direction[..., 0]], dim=-1)  # (..., 4, 2)
     full = torch.tensor(
-        [body.upper_arm_length, body.forearm_length] * 2, dtype=dtype
+        [body.upper_arm_length, body.forearm_length] * 2, dtype=dtype, device=dev
     ) * camera.scale
     ratio = (torch.sqrt(len2.squeeze(-1) + _EPS_LEN2) / full).clamp(0.0, 1.0)
-    radius_px = limb_radii(body, dtype) * camera.scale  # (4, 2) start/end
-    sides = torch.tensor([1.0, -1.0], dtype=dtype).reshape(1, 2, 1, 1)
+    radius_px = limb_radii(body, dtype).to(dev) * camera.scale  # (4, 2) start/end
+    sides = torch.tensor([1.0, -1.0], dtype=dtype, device=dev).reshape(1, 2, 1, 1)
     # (..., 4, side, end, uv): axis end + side * radius(end) * normal.
     offset = sides * radius_px.reshape(4, 1, 2, 1) * normal[..., None, None, :]
     boundaries = axes.unsqueeze(-3) + offset
     t, s = _unit_grid(blocks_along, blocks_across, samples_along, samples_across, dtype)
+    t, s = t.to(dev), s.to(dev)
     r0, r1 = radius_px[:, :1, None], radius_px[:, 1:, None]
     r_t = r0 + (r1 - r0) * t  # (4, n_blocks, n_samples)
-    start = axes[..., 0, :]
-    samples = (
-        start[..., None, None, :]
-        + t[..., None] * vec[..., None, None, :]
-        + (s * r_t)[..., None] * normal[..., None, None, :]
-    )
+    # sample = start + t * vec + s * r(t) * normal, as one contraction over the basis
+    coef = torch.stack([torch.ones_like(r_t), t.expand_as(r_t), s * r_t], dim=-1)  # (4,nb,ns,3)
+    basis = torch.stack([axes[..., 0, :], vec, normal], dim=-2)  # (..., 4, 3, 2)
+    samples = torch.einsum("lkmc,...lcu->...lkmu", coef, basis)
     return LimbProjection(axes=axes, boundaries=boundaries, length_ratio=ratio, samples=samples)
 
 

@@ -38,7 +38,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--init",
         required=True,
-        help='JSON with the first frame\'s pose: [[4 right-arm angles], [4 left-arm]] in '
+        help="JSON with the first frame's pose: [[4 right-arm angles], [4 left-arm]] in "
         'radians, or {"angles": [[...], [...]], "units": "deg"}',
     )
     p.add_argument("--out", default="track-out", help="output folder (default ./track-out)")
@@ -112,8 +112,15 @@ def _plot_primitive_probs(path: Path, probs: torch.Tensor, names: list[str]) -> 
     k = probs.shape[-1]
     fig, axes = plt.subplots(2, 1, figsize=(10, 1.5 + 0.25 * k * 2), sharex=True)
     for arm, ax in enumerate(axes):
-        ax.imshow(probs[:, arm].T.numpy(), aspect="auto", origin="lower", cmap="viridis",
-                  vmin=0.0, vmax=1.0, interpolation="nearest")
+        ax.imshow(
+            probs[:, arm].T.numpy(),
+            aspect="auto",
+            origin="lower",
+            cmap="viridis",
+            vmin=0.0,
+            vmax=1.0,
+            interpolation="nearest",
+        )
         ax.set_yticks(range(k))
         ax.set_yticklabels(names, fontsize=6)
         ax.set_ylabel(("right", "left")[arm] + " arm")
@@ -192,7 +199,7 @@ def _run(args: argparse.Namespace) -> int:
         arrays["keypoints"] = res.keypoints[0].numpy()
     if res.primitive_probs is not None:
         arrays["primitive_probs"] = res.primitive_probs[0].numpy()
-    np.savez_compressed(out / "track.npz", **arrays)
+    np.savez_compressed(out / "track.npz", **arrays)  # type: ignore[arg-type]
     names = [p.name for p in model.primitives]
     doc = {
         "video": str(args.video),

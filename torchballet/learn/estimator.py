@@ -63,6 +63,12 @@ class FitConfig:
             static primitive (paper: 0.5 s).
         trim_static: trim each static instance to its held core before refining
             (see :func:`~torchballet.learn.refine.initial_segments`).
+        group_moves: merge the word instances between two held poses into one move
+            primitive named by the poses it connects (see
+            :func:`~torchballet.learn.refine.initial_segments`); ``False`` keeps
+            every MDL word as its own primitive (the paper's setting, which needs a
+            vocabulary whose words are whole moves).
+        node_limit: search-node cap of the MDL vocabulary search (``None``: none).
         alpha: weight of the total mean-trajectory length in the energy ``E`` (eq. 1).
         beta: weight of the number of segments in ``E`` (radians^2 per segment).
         window: frames a boundary may move per segmental K-means iteration.
@@ -81,6 +87,8 @@ class FitConfig:
     screening: bool = True
     static_min_s: float = 0.5
     trim_static: bool = True
+    group_moves: bool = True
+    node_limit: int | None = 3000
     alpha: float = 0.01
     beta: float = 0.1
     window: int = 4
@@ -184,7 +192,7 @@ def fit(
         min_dwell=cfg.min_dwell,
         generator=gen,
     )
-    voc = mdl_vocabulary(sym.sentences, screening=cfg.screening)
+    voc = mdl_vocabulary(sym.sentences, screening=cfg.screening, node_limit=cfg.node_limit)
     lens = [int(x.shape[0]) for x in seqs]
     init = initial_segments(
         sym.runs,
@@ -194,6 +202,7 @@ def fit(
         fps,
         static_min_s=cfg.static_min_s,
         sequences=seqs if cfg.trim_static else None,
+        group_moves=cfg.group_moves,
     )
     k_n = len(init.names)
     # Section 3.3: segmental K-means in the continuous domain (eq. 1).

@@ -95,6 +95,7 @@ def initial_segments(
     static_min_s: float = 0.5,
     sequences: Sequence[torch.Tensor] | None = None,
     tau_min: float = 0.05,
+    group_moves: bool = False,
 ) -> InitialSegmentation:
     """Segment frames by word instances and cut long boundary runs out as static poses.
 
@@ -112,6 +113,10 @@ def initial_segments(
             the run's median pose) and the trimmed frames go to the neighbouring
             move: a symbol run usually also covers the slow start or end of a move.
         tau_min: smallest distance threshold of the trimming (radians).
+        group_moves: merge the consecutive word instances between two held poses
+            into one move named ``"move:<a>-><b>"`` after the static symbols it
+            connects (``^`` / ``$`` at a sequence start / end without a hold).
+            Robust when the vocabulary is fragmented (many short words per move).
 
     Returns:
         The primitive names and kinds and the per-sequence segments; segments are
@@ -153,6 +158,8 @@ def initial_segments(
                 out.append((int(rs[lo][0]), int(rs[hi - 1][1]), word, "dynamic"))
             out.extend(tail)
         merged = _merge_static(out)
+        if group_moves:
+            merged = _group_moves(merged)
         if sequences is not None:
             merged = _trim_static(merged, sequences[i], tau_min)
         raw.append(merged)
@@ -178,15 +185,38 @@ def initial_segments(
     return InitialSegmentation(names=names, kinds=kinds, segments=segments)
 
 
+def _onset(y: torch.Tensor) -> int:
+    """Frame where a movement starts: least-squares fit of ``y_t = g (t - t0)_+^3``.
+
+    ``y`` :math:`(n, J)` are deviations from the held pose, the hold first; a
+    minimum-jerk start grows like ``(t - t0)^3``, so the hinge locates ``t0`` a few
+    frames before the deviation rises above the noise.
+    """
+    n = int(y.shape[0])
+    if n < 5:
+        return n
+    t0 = torch.arange(1, n - 2, dtype=y.dtype)
+    t = torch.arange(n, dtype=y.dtype)
+    u = (t.view(1, -1) - t0.view(-1, 1)).clamp(min=0) ** 3  # (n_t0, n)
+    uy = u @ y  # (n_t0, J)
+    res = -(uy.square().sum(1) / u.square().sum(1).clamp(min=1e-12))
+    return int(t0[int(res.argmin())])
+
+
 def _trim_static(
     segs: list[tuple[int, int, str, str]], x: torch.Tensor, tau_min: float
 ) -> list[tuple[int, int, str, str]]:
-    """Shrink static instances to their held core; neighbouring moves take the rest."""
+    """Shrink static instances to the hold; the neighbouring moves take the rest.
+
+    The hold's pose is the mean of its core (frames near the run's median pose);
+    each boundary with a move is placed at the move's onset (:func:`_onset`).
+    """
     out = [list(seg) for seg in segs]
+    xd = x.to(torch.float64)
     for j, (s, e, _, kind) in enumerate(segs):  # one pass at initialisation
         if kind != "static" or e - s < 4:
             continue
-        run = x[s:e].to(torch.float64)
+        run = xd[s:e]
         dist = (run - run.median(0).values).norm(dim=1)
         tau = max(3.0 * float(dist.median()), tau_min)
         ok = dist <= tau
@@ -198,13 +228,45 @@ def _trim_static(
         hi = int(right.min()) if right.numel() else e - s
         if hi - lo < 2:
             continue
-        if j > 0 and out[j - 1][3] == "dynamic" and lo > 0:
-            out[j - 1][1] = s + lo
-            out[j][0] = s + lo
+        pose = run[lo:hi].mean(0)
         if j + 1 < len(out) and out[j + 1][3] == "dynamic" and hi < e - s:
-            out[j][1] = s + hi
-            out[j + 1][0] = s + hi
+            y = xd[s + c : int(out[j + 1][1])] - pose
+            d = y.norm(dim=1)
+            stop = torch.nonzero(d > 0.2 * float(d.max())).squeeze(1)
+            y = y[: int(stop[0]) if stop.numel() else y.shape[0]]
+            b = s + c + _onset(y)
+            if s + lo + 1 < b < int(out[j + 1][1]) - 1:
+                out[j][1] = b
+                out[j + 1][0] = b
+        if j > 0 and out[j - 1][3] == "dynamic" and lo > 0:
+            y = xd[int(out[j - 1][0]) : s + c + 1].flip(0) - pose
+            d = y.norm(dim=1)
+            stop = torch.nonzero(d > 0.2 * float(d.max())).squeeze(1)
+            y = y[: int(stop[0]) if stop.numel() else y.shape[0]]
+            b = s + c + 1 - _onset(y)
+            if int(out[j - 1][0]) + 1 < b < int(out[j][1]) - 1:
+                out[j - 1][1] = b
+                out[j][0] = b
     return [(int(a), int(b), str(n), str(k)) for a, b, n, k in out]
+
+
+def _group_moves(segs: list[tuple[int, int, str, str]]) -> list[tuple[int, int, str, str]]:
+    """Merge runs of dynamic segments between statics into moves named by their poses."""
+    out: list[tuple[int, int, str, str]] = []
+    j = 0
+    while j < len(segs):
+        if segs[j][3] == "static":
+            out.append(segs[j])
+            j += 1
+            continue
+        k = j
+        while k < len(segs) and segs[k][3] == "dynamic":
+            k += 1
+        a = segs[j - 1][2].removeprefix("static:") if j > 0 else "^"
+        b = segs[k][2].removeprefix("static:") if k < len(segs) else "$"
+        out.append((segs[j][0], segs[k - 1][1], f"move:{a}->{b}", "dynamic"))
+        j = k
+    return out
 
 
 def _merge_static(segs: list[tuple[int, int, str, str]]) -> list[tuple[int, int, str, str]]:
@@ -292,9 +354,7 @@ def primitive_means(
         frame_idx = frame_idx + torch.arange(frame_seg.numel())
         psum = torch.zeros(k, data.shape[1], dtype=data.dtype)
         psum.index_add_(0, labels[frame_seg], data[frame_idx])
-        pcount = torch.zeros(k, dtype=data.dtype).index_add_(
-            0, labels, lengths.to(data.dtype)
-        )
+        pcount = torch.zeros(k, dtype=data.dtype).index_add_(0, labels, lengths.to(data.dtype))
         pose = psum / pcount.clamp(min=1).unsqueeze(1)
         means = torch.where(static.view(-1, 1, 1), pose.unsqueeze(1).expand_as(means), means)
     return means

@@ -187,6 +187,9 @@ def _check_sentences(sentences: object) -> list[str]:
     return list(sentences)
 
 
+_LOG2E = math.log2(math.e)
+
+
 class _Search:
     """Branch and bound over substring-free vocabularies (see the module docstring)."""
 
@@ -204,14 +207,17 @@ class _Search:
         text_counts: Counter[str] = Counter()
         for s in sentences:
             text_counts.update(s)
+        # Occurrences (overlapping) of every substring in all sentences: an upper
+        # bound on the number of uses of that word in any parse.
+        occ: Counter[str] = Counter()
+        for s in sentences:
+            n = len(s)
+            for i in range(n):
+                for j in range(i + 1, n + 1):
+                    occ[s[i:j]] += 1
+        self.occ_total: dict[str, int] = dict(occ)
         self.allowed: set[str] | None = None
         if screening:
-            occ: Counter[str] = Counter()
-            for s in sentences:
-                n = len(s)
-                for i in range(n):
-                    for j in range(i + 1, n + 1):
-                        occ[s[i:j]] += 1
             unique_letters = {a for a, c in text_counts.items() if c == 1}
             self.allowed = {
                 w for w, c in occ.items() if c >= 2 or any(a in unique_letters for a in w)
@@ -219,12 +225,15 @@ class _Search:
         # Incumbent: the one-letter vocabulary is always valid.
         self.best_words: list[str] = sorted(text_counts)
         self.best_cost = description_length([list(s) for s in sentences])
+        self.best_m = sum(len(s) for s in sentences)
         if incumbent is not None:
             parses = [parse_sentence(s, incumbent) for s in sentences]
             if all(p is not None for p in parses) and _substring_free(incumbent):
-                cost = description_length([p for p in parses if p is not None])
+                ok = [p for p in parses if p is not None]
+                cost = description_length(ok)
                 if cost < self.best_cost:
                     self.best_cost, self.best_words = cost, list(incumbent)
+                    self.best_m = sum(len(p) for p in ok)
 
     def run(self) -> None:
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
@@ -280,8 +289,9 @@ class _Search:
             if cost < self.best_cost - _EPS:
                 self.best_cost = cost
                 self.best_words = list(V)
+                self.best_m = M
             return
-        # Options at every stretch end, and the data of the lower bound.
+        # Options at every stretch end, and the data of the lower bounds.
         allowed = self.allowed
         t = len(stretches)
         n_tokens_lb = 0
@@ -289,27 +299,37 @@ class _Search:
         best_n = 1 << 30
         min_len_lb = 1
         r_letters: set[str] = set()
+        occs: list[list[tuple[int, int, str]]] = []
         for sid, lo, hi in stretches:
             s = sents[sid]
             r_letters.update(s[lo:hi])
-            occ: list[tuple[int, int]] = []  # V-word occurrences inside the stretch
+            occ: list[tuple[int, int, str]] = []  # V-word occurrences inside the stretch
             for v in V:
                 a = s.find(v, lo, hi)
                 while a >= 0:
-                    occ.append((a, a + len(v)))
+                    occ.append((a, a + len(v), v))
                     a = s.find(v, a + 1, hi)
-            first_end = min((b for _, b in occ), default=hi + 1)
-            last_start = max((a for a, _ in occ), default=lo - 1)
+            occ.sort()
+            occs.append(occ)
+            first_end = min((b for _, b, _ in occ), default=hi + 1)
+            last_start = max((a for a, _, _ in occ), default=lo - 1)
             for left in (True, False):
                 # A new word may not contain a V word nor be a substring of one.
                 n_max = (first_end - lo - 1) if left else (hi - last_start - 1)
                 n_max = min(n_max, hi - lo)
                 opts = []
+                spare = []
                 for ln in range(1, n_max + 1):
                     w = s[lo : lo + ln] if left else s[hi - ln : hi]
-                    if w in sub_v or (allowed is not None and w not in allowed):
+                    if w in sub_v:
+                        continue
+                    if allowed is not None and w not in allowed:
+                        spare.append(w)
                         continue
                     opts.append(w)
+                if not opts:
+                    # Screening keeps a once-occurring word where nothing else fits.
+                    opts = spare
                 if not opts:
                     return
                 min_len_lb = max(min_len_lb, len(opts[0]))
@@ -317,11 +337,10 @@ class _Search:
                     best_n, best_opts = len(opts), opts
             # Fewest tokens covering the stretch when a token may not properly
             # contain a V-word occurrence (a relaxation: greedy is optimal for it).
-            occ.sort()
             pos = lo
             while pos < hi:
                 reach = hi
-                for a, b in occ:
+                for a, b, _ in occ:
                     if a == pos:
                         reach = min(reach, b)
                     elif a > pos:
@@ -330,8 +349,8 @@ class _Search:
                 n_tokens_lb += 1
         lex_lb = max(min_len_lb, len(r_letters - set("".join(V))))
         D = max(n_tokens_lb, t)
-        # f(c + d) over d >= 0 with sum d = D, >= t uses on new words: concave,
-        # minimum at a vertex (module docstring).
+        # Bound 1: f(c + d) over d >= 0 with sum d = D, >= t uses on new words is
+        # concave, its minimum is at a vertex (module docstring).
         tot = _xlog2x(M + D)
         code_lb = tot - S - _xlog2x(D)
         if counts:
@@ -339,7 +358,10 @@ class _Search:
             code_lb = min(
                 code_lb, tot - S + _xlog2x(cmax) - _xlog2x(cmax + D - t) - _xlog2x(t)
             )
-        if lex + lex_lb + code_lb >= self.best_cost - _EPS:
+        bound = self.best_cost - _EPS
+        if lex + lex_lb + code_lb >= bound:
+            return
+        if self._dp_bound(V, sub_v, counts, lex, stretches, occs) >= bound:
             return
         assert best_opts is not None
         # Value ordering: words that would compress the remaining text most first.
@@ -354,6 +376,71 @@ class _Search:
             counts_w[w] = 0
             subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
             self._dfs([*V, w], sub_v | subs, counts_w, M, S, lex + len(w), stretches)
+
+    def _dp_bound(
+        self,
+        V: list[str],
+        sub_v: frozenset[str],
+        counts: dict[str, int],
+        lex: int,
+        stretches: list[tuple[int, int, int]],
+        occs: list[list[tuple[int, int, str]]],
+    ) -> float:
+        """Bound 2: per-use linear lower bound on the code length, then a DP.
+
+        With ``U_w >= c_w`` (uses are non-overlapping occurrences) the chord of
+        ``-c log c`` on ``[0, U_w]`` gives ``-c_w log c_w >= -c_w log U_w``, and the
+        tangent of the convex ``M log M`` at any ``m0 > 0`` gives
+        ``M log M >= M (log m0 + log e) - m0 log e``.  So the code length is at
+        least ``sum_uses log2(m0 e / U_w) - m0 log2 e`` and a new word's length is
+        at least ``sum_uses |w| / U_w``: a cost per use, minimised over the parse of
+        every stretch by dynamic programming (new pieces may not contain a
+        V-word occurrence nor be a substring of a V word).
+        """
+        sents = self.sentences
+        occ_total = self.occ_total
+        m0 = float(max(self.best_m, 1))
+        lm = math.log2(m0) + _LOG2E
+        upper = dict(counts)
+        for occ in occs:
+            for _, _, v in occ:
+                upper[v] += 1
+        total = lex - m0 * _LOG2E
+        for v, c in counts.items():
+            if c:
+                total += c * (lm - math.log2(upper[v]))
+        for (sid, lo, hi), occ in zip(stretches, occs):
+            s = sents[sid]
+            n = hi - lo
+            # ends_v[i]: V-word occurrences ending at lo + i, as (start offset, cost).
+            ends_v: dict[int, list[tuple[int, float]]] = {}
+            # a_max[i]: the largest start of a V occurrence ending at or before lo+i.
+            a_max = [-1] * (n + 1)
+            for a, b, v in occ:
+                ends_v.setdefault(b - lo, []).append((a - lo, lm - math.log2(upper[v])))
+                if a - lo > a_max[b - lo]:
+                    a_max[b - lo] = a - lo
+            for i in range(1, n + 1):
+                if a_max[i - 1] > a_max[i]:
+                    a_max[i] = a_max[i - 1]
+            dp = [0.0] + [math.inf] * n
+            for i in range(1, n + 1):
+                best = math.inf
+                for j, cv in ends_v.get(i, ()):
+                    val = dp[j] + cv
+                    if val < best:
+                        best = val
+                for j in range(i - 1, a_max[i], -1):
+                    w = s[lo + j : lo + i]
+                    if w in sub_v:
+                        continue
+                    u = occ_total[w]
+                    val = dp[j] + len(w) / u + lm - math.log2(u)
+                    if val < best:
+                        best = val
+                dp[i] = best
+            total += dp[n]
+        return total
 
 
 def mdl_vocabulary(

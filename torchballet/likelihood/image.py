@@ -57,6 +57,9 @@ class ImageLikelihoodConfig:
         bins: histogram bins per colour channel (``bins ** 3`` joint bins).
         texture_weight: ``lambda``, weight of ``-sum KL``.
         kl_eps: KL smoothing per bin.
+        chunk_size: most particles (``B * P``) scored in one pass; larger sets go in
+            chunks of particles so the intermediates stay in cache (results agree up to
+            the pruning bound).
     """
 
     canny_low: float = 0.08
@@ -77,6 +80,7 @@ class ImageLikelihoodConfig:
     bins: int = 3
     texture_weight: float = 1.0
     kl_eps: float = 1e-3
+    chunk_size: int = 4096
 
     def __post_init__(self) -> None:
         positive = {
@@ -100,6 +104,7 @@ class ImageLikelihoodConfig:
             "samples_along": self.samples_along,
             "samples_across": self.samples_across,
             "bins": self.bins,
+            "chunk_size": self.chunk_size,
         }
         for name, count in counts.items():
             if count < 1:
@@ -242,7 +247,7 @@ class ImageLikelihood:
         )
         weight = segments.mask.to(torch.float32)
         if c.explain_torso:
-            torso = torso_lines(self.body, self.camera)
+            torso = torso_lines(self.body, self.camera).to(segments.segments.device)
             explained = explained_by_lines(
                 segments.segments, torso, sigma=c.spring_sigma,
                 orientation_power=c.orientation_power,
@@ -316,19 +321,32 @@ class ImageLikelihood:
     def _limb_terms(
         self, angles: torch.Tensor, obs: Observation
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        nb, npart = angles.shape[:2]
+        step = max(1, self.config.chunk_size // nb)
+        if npart <= step:
+            return self._limb_terms_chunk(angles, obs)
+        parts = [self._limb_terms_chunk(a, obs) for a in angles.split(step, dim=1)]
+        edge, texture, ratio = zip(*parts)
+        return torch.cat(edge, 1), torch.cat(texture, 1), torch.cat(ratio, 1)
+
+    def _limb_terms_chunk(
+        self, angles: torch.Tensor, obs: Observation
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = self.config
         assert self.reference_ is not None
         nb, npart = angles.shape[:2]
         proj = self.project(angles)
         seg = obs.segments.segments
         edge_limbs = []
-        for limb in range(4):  # a handful of limbs; particles and segments are batched
+        # A loop over the four limbs (measured faster than folding them into the batch:
+        # each limb is pruned to the few segments near its own particle cloud).
+        for limb in range(4):
             lines = proj.boundaries[:, :, limb].reshape(nb, 2 * npart, 2, 2)
             logs = line_log_support(
                 lines, seg, obs.segment_weight,
                 sigma=c.spring_sigma, orientation_power=c.orientation_power,
                 eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
-            )
+            )  # (B, 2P)
             edge_limbs.append(logs.reshape(nb, npart, 2).sum(-1))
         edge = c.edge_weight * torch.stack(edge_limbs, dim=-1)
         texture = texture_log_likelihood(

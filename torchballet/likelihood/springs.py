@@ -236,21 +236,23 @@ def line_log_support(
         weight = torch.gather(weight, 1, order) * torch.gather(near, 1, order).to(dtype)
     ns = segments.shape[1]
     a, d, n, length = _line_frame(lines)  # (B, N, 2), ..., (B, N)
-    frame = torch.stack([n, d], dim=-2).reshape(nb, 2 * nl, 2)  # rows n_i, d_i
+    frame = torch.cat([n, d], dim=-1).reshape(nb, 2 * nl, 2)  # rows n_i, d_i
     offset = (frame * a.repeat_interleave(2, dim=1)).sum(-1)  # (B, 2N)
-    ends = segments.reshape(nb, 2 * ns, 2)  # (x1, y1), (x2, y2) per segment
+    # ends end-major, (x1, y1) of all segments then (x2, y2): the products below come
+    # out as contiguous (B, N, S) planes.
+    ends = segments.reshape(nb, ns, 2, 2).transpose(1, 2).reshape(nb, 2 * ns, 2)
     proj = torch.baddbmm(-offset.unsqueeze(-1), frame, ends.transpose(1, 2))  # (B, 2N, 2S)
-    proj = proj.reshape(nb, nl, 2, ns, 2)
-    p, t = proj[:, :, 0], proj[:, :, 1]  # (B, N, S, 2) perpendicular / along
+    proj = proj.reshape(nb, nl, 2, 2, ns)
+    p1, p2 = proj[:, :, 0, 0], proj[:, :, 0, 1]  # perpendicular distances, (B, N, S)
+    t1, t2 = proj[:, :, 1, 0], proj[:, :, 1, 1]  # positions along the line
     seg_vec = segments[..., 2:] - segments[..., :2]
-    inv_len2 = 1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)  # (B, S)
-    t1, t2 = t[..., 0], t[..., 1]
+    inv_len2 = (1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)).unsqueeze(1)  # (B, 1, S)
     dt = t2 - t1
-    # cos^(2k) with cos = dt / |segment|; weight folded in.
-    orient = (dt * dt * inv_len2[:, None]).pow(orientation_power) * weight[:, None]
+    # cos^(2k) with cos = dt / |segment|, times the segment weight.
+    orient = (dt * dt * inv_len2).pow(orientation_power) * weight.unsqueeze(1)
     lo_t = torch.minimum(t1, t2).clamp(min=0.0)
     hi_t = torch.minimum(torch.maximum(t1, t2), length.unsqueeze(-1))
     overlap = (hi_t - lo_t).clamp(min=0.0)
-    decay = torch.exp(p.abs().sum(-1) * (-1.0 / sigma))
+    decay = torch.exp((p1.abs() + p2.abs()) * (-1.0 / sigma))
     support = (overlap * orient * decay).sum(-1) / (length + 1.0)
     return torch.log(support + eps)

@@ -387,7 +387,7 @@ def _background(h: int, w: int, seed: int, st: RenderStyle) -> torch.Tensor:
     grad = 1.0 + _rand(g, -0.12, 0.12) * xs + 0.04 * torch.linspace(-1, 1, h).view(1, h, 1)
     blotch = torch.randn(1, 1, max(2, h // 24), max(2, w // 24), generator=g)
     blotch = F.interpolate(blotch, size=(h, w), mode="bicubic", align_corners=False)[0]
-    img = (wall.view(3, 1, 1) * grad + 0.025 * blotch).clamp(0, 1)
+    img = (wall.view(3, 1, 1) * grad + 0.015 * blotch).clamp(0, 1)
     canvas = np.ascontiguousarray(img.permute(1, 2, 0).numpy().astype(np.float32))
 
     def pt(x: float, y: float) -> tuple[int, int]:
@@ -495,6 +495,7 @@ def render_video(
     noise_std: float = 0.02,
     thickness_scale: float | None = None,
     blur_subframes: int = 4,
+    shutter: float = 0.5,
 ) -> torch.Tensor:
     """Render a synthetic video of the dancer's upper body.
 
@@ -510,11 +511,14 @@ def render_video(
         style: ``"default"``, ``"alt"`` (another look for robustness tests) or a
             :class:`RenderStyle`.
         motion_blur: average ``blur_subframes`` renders at angles interpolated over
-            the half frames before and after each frame (the truth sits at the centre).
+            an exposure of ``shutter`` frame intervals centred on each frame (the
+            truth sits at the centre of the blur).
         noise_std: standard deviation of the Gaussian pixel noise.
         thickness_scale: factor on the arm radii; ``None`` takes the style's
             (1.0 for ``"default"``, 1.2 for ``"alt"``).
         blur_subframes: number of sub-frame renders when ``motion_blur`` is on.
+        shutter: exposure time as a fraction of the frame interval, in ``(0, 1]``
+            (0.5 is a film camera's 180-degree shutter).
 
     Returns:
         float32 RGB frames in [0, 1] with shape :math:`(T, 3, H, W)`. The ground-truth
@@ -545,6 +549,8 @@ def render_video(
         raise ConfigError(f"noise_std must be a finite number >= 0, got {noise_std}")
     if not (isinstance(blur_subframes, int) and blur_subframes >= 1):
         raise ConfigError(f"blur_subframes must be an int >= 1, got {blur_subframes}")
+    if not (isinstance(shutter, (int, float)) and 0.0 < shutter <= 1.0):
+        raise ConfigError(f"shutter must be in (0, 1], got {shutter!r}")
     st = get_style(style)
     if thickness_scale is not None:
         if not (math.isfinite(thickness_scale) and thickness_scale > 0):
@@ -553,7 +559,8 @@ def render_video(
 
     with _one_thread(), torch.no_grad():
         return _render(angles.detach().to(torch.float32).cpu(), body, camera, height, width,
-                       int(seed), st, motion_blur, float(noise_std), blur_subframes)
+                       int(seed), st, motion_blur, float(noise_std), blur_subframes,
+                       float(shutter))
 
 
 def _render(
@@ -567,6 +574,7 @@ def _render(
     motion_blur: bool,
     noise_std: float,
     blur_subframes: int,
+    shutter: float,
 ) -> torch.Tensor:
     n_frames = angles.shape[0]
     g = torch.Generator().manual_seed(int(seed))
@@ -577,7 +585,7 @@ def _render(
     phase = _rand(g, 0.0, 2 * math.pi)
     tint_phase = torch.rand(3, generator=g) * 2 * math.pi
     n_sub = blur_subframes if motion_blur else 1
-    offsets = (torch.arange(n_sub, dtype=torch.float32) + 0.5) / n_sub - 0.5
+    offsets = ((torch.arange(n_sub, dtype=torch.float32) + 0.5) / n_sub - 0.5) * shutter
     frames = torch.empty(n_frames, 3, height, width)
     # Torso, legs, shoulder yoke, neck and head do not move: draw them once.
     static_rgb = bg_ss.clone()

@@ -245,6 +245,10 @@ class Tracker:
                 by all videos) or :math:`(B, A, J)`.
             progress: show a tqdm bar; ``None`` shows it for 300+ frames on a terminal.
 
+        The likelihood's ``fit_appearance`` (when it has one) is called once, on the
+        first frame of video 0 at its initial pose: one appearance model serves all
+        ``B`` videos, so batch videos of the same dancer and lighting.
+
         Returns:
             the :class:`TrackResult`.
 
