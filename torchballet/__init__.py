@@ -23,3 +23,7 @@ __all__ = [
     "load_amc",
 ]
 __all__ += ["synthetic_ballet", "synthetic_ballet_clip"]
+
+from torchballet.learn import MotionModel, fit  # noqa: E402
+
+__all__ += ["fit", "MotionModel"]

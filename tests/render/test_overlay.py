@@ -141,3 +141,17 @@ def test_side_by_side() -> None:
         side_by_side(a, torch.zeros(3, 3, 10, 20))
     with pytest.raises(ConfigError):
         side_by_side()
+
+
+def test_limb_outlines_agree_with_the_likelihoods_projection() -> None:
+    # The overlay draws the same silhouette lines the image likelihood scores.
+    from torchballet.body.projection import project_limbs
+
+    a = random_angles(4, 3)
+    axes, lines, _ = limb_outlines(a, BODY, CAM)
+    proj = project_limbs(a, BODY, CAM)
+    assert torch.allclose(axes, proj.axes, atol=1e-4)
+    # same pair of lines per limb, side order aside
+    same = torch.allclose(lines, proj.boundaries, atol=1e-3)
+    swapped = torch.allclose(lines.flip(-3), proj.boundaries, atol=1e-3)
+    assert same or swapped

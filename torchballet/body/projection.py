@@ -13,6 +13,7 @@ arm, ``3`` left forearm (arm-major, as in the angles ``(A=2, J=4)``).
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import torch
@@ -82,6 +83,35 @@ def _unit_grid(
     return t.reshape(shape), s.reshape(shape)
 
 
+@functools.lru_cache(maxsize=32)
+def _constants(
+    body: ArmBody,
+    camera: Camera,
+    grid: tuple[int, int, int, int],
+    dtype: torch.dtype,
+    device: torch.device,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Pose-independent tensors, made once per (body, camera, grid, dtype, device).
+
+    Returns the full limb lengths in pixels ``(4,)``, the signed radius offsets
+    ``(4, side, end, 1)`` and the sample coefficients ``(4, n_blocks, n_samples, 3)`` of
+    ``(start, vec, normal)``.
+    """
+    full = torch.tensor([body.upper_arm_length, body.forearm_length] * 2, dtype=dtype)
+    radius_px = limb_radii(body, dtype) * camera.scale  # (4, 2) start/end
+    sides = torch.tensor([1.0, -1.0], dtype=dtype).reshape(1, 2, 1, 1)
+    side_offset = sides * radius_px.reshape(4, 1, 2, 1)
+    t, s = _unit_grid(*grid, dtype)
+    r0, r1 = radius_px[:, :1, None], radius_px[:, 1:, None]
+    r_t = r0 + (r1 - r0) * t  # (4, n_blocks, n_samples)
+    coef = torch.stack([torch.ones_like(r_t), t.expand_as(r_t), s * r_t], dim=-1)
+    return (
+        (full * camera.scale).to(device),
+        side_offset.to(device),
+        coef.to(device),
+    )
+
+
 def project_limbs(
     angles: torch.Tensor,
     body: ArmBody,
@@ -132,21 +162,12 @@ def project_limbs(
     length = torch.sqrt(len2 + _EPS_LEN2)
     direction = vec / length
     normal = torch.stack([-direction[..., 1], direction[..., 0]], dim=-1)  # (..., 4, 2)
-    full = torch.tensor(
-        [body.upper_arm_length, body.forearm_length] * 2, dtype=dtype, device=dev
-    ) * camera.scale
+    grid = (blocks_along, blocks_across, samples_along, samples_across)
+    full, side_offset, coef = _constants(body, camera, grid, dtype, dev)
     ratio = (torch.sqrt(len2.squeeze(-1) + _EPS_LEN2) / full).clamp(0.0, 1.0)
-    radius_px = limb_radii(body, dtype).to(dev) * camera.scale  # (4, 2) start/end
-    sides = torch.tensor([1.0, -1.0], dtype=dtype, device=dev).reshape(1, 2, 1, 1)
     # (..., 4, side, end, uv): axis end + side * radius(end) * normal.
-    offset = sides * radius_px.reshape(4, 1, 2, 1) * normal[..., None, None, :]
-    boundaries = axes.unsqueeze(-3) + offset
-    t, s = _unit_grid(blocks_along, blocks_across, samples_along, samples_across, dtype)
-    t, s = t.to(dev), s.to(dev)
-    r0, r1 = radius_px[:, :1, None], radius_px[:, 1:, None]
-    r_t = r0 + (r1 - r0) * t  # (4, n_blocks, n_samples)
+    boundaries = axes.unsqueeze(-3) + side_offset * normal[..., None, None, :]
     # sample = start + t * vec + s * r(t) * normal, as one contraction over the basis
-    coef = torch.stack([torch.ones_like(r_t), t.expand_as(r_t), s * r_t], dim=-1)  # (4,nb,ns,3)
     basis = torch.stack([axes[..., 0, :], vec, normal], dim=-2)  # (..., 4, 3, 2)
     samples = torch.einsum("lkmc,...lcu->...lkmu", coef, basis)
     return LimbProjection(axes=axes, boundaries=boundaries, length_ratio=ratio, samples=samples)

@@ -1,0 +1,17 @@
+"""Learning the structured motion model: symbols, vocabulary, primitives, dynamics."""
+
+from torchballet.learn.estimator import FitConfig, MotionModelEstimator, fit, fit_clips
+from torchballet.learn.model import MotionModel, Primitive
+from torchballet.learn.quantize import symbolize
+from torchballet.learn.vocabulary import mdl_vocabulary
+
+__all__ = [
+    "FitConfig",
+    "MotionModel",
+    "MotionModelEstimator",
+    "Primitive",
+    "fit",
+    "fit_clips",
+    "mdl_vocabulary",
+    "symbolize",
+]

@@ -96,6 +96,7 @@ def initial_segments(
     sequences: Sequence[torch.Tensor] | None = None,
     tau_min: float = 0.05,
     group_moves: bool = False,
+    hold_speed: float = 0.1,
 ) -> InitialSegmentation:
     """Segment frames by word instances and cut long boundary runs out as static poses.
 
@@ -117,6 +118,10 @@ def initial_segments(
             into one move named ``"move:<a>-><b>"`` after the static symbols it
             connects (``^`` / ``$`` at a sequence start / end without a hold).
             Robust when the vocabulary is fragmented (many short words per move).
+            With ``sequences`` and ``hold_speed > 0`` a run also counts as held
+            when the smoothed speed somewhere inside it drops below ``hold_speed``
+            times the 95th percentile speed (short holds between moves).
+        hold_speed: relative speed threshold of a short hold (``0`` disables).
 
     Returns:
         The primitive names and kinds and the per-sequence segments; segments are
@@ -131,6 +136,11 @@ def initial_segments(
             f"{len(runs)}, {len(sentences)}, {len(parses)}, {len(n_frames)}"
         )
     min_run = static_min_s * fps
+    slow: list[torch.Tensor] | None = None
+    if sequences is not None and hold_speed > 0:
+        speeds = [_speed(x) for x in sequences]
+        peak = float(torch.quantile(torch.cat(speeds), 0.95))
+        slow = [v < hold_speed * peak for v in speeds]
     raw: list[list[tuple[int, int, str, str]]] = []  # (start, end, name, kind)
     for i, (rs, sent, words) in enumerate(zip(runs, sentences, parses)):
         if len(rs) != len(sent):
@@ -139,6 +149,13 @@ def initial_segments(
             raise ShapeError(f"sequence {i}: parse {list(words)!r} does not spell {sent!r}")
         out: list[tuple[int, int, str, str]] = []
         pos = 0
+        if group_moves and slow is not None:
+            # every held run is a pose, wherever it falls in the words
+            for r, (a, b, _) in enumerate(rs):
+                held = b - a > min_run or bool(slow[i][int(a) : int(b)].any())
+                kind = "static" if held else "dynamic"
+                out.append((int(a), int(b), f"static:{sent[r]}" if held else sent[r], kind))
+            words = []
         for word in words:
             lo, hi = pos, pos + len(word)  # letters [lo, hi) of the sentence
             pos = hi
@@ -269,12 +286,30 @@ def _group_moves(segs: list[tuple[int, int, str, str]]) -> list[tuple[int, int, 
     return out
 
 
+def _speed(x: torch.Tensor) -> torch.Tensor:
+    """Speed per frame (radians/frame) of the 5-frame moving average, shape ``(T,)``."""
+    xd = x.to(torch.float64)
+    if xd.shape[0] < 3:
+        return torch.zeros(xd.shape[0], dtype=torch.float64)
+    pad = torch.cat([xd[:1].expand(2, -1), xd, xd[-1:].expand(2, -1)])
+    sm = pad.unfold(0, 5, 1).mean(-1)  # (T, J)
+    v = torch.zeros(xd.shape[0], dtype=torch.float64)
+    v[1:-1] = (sm[2:] - sm[:-2]).norm(dim=1) / 2
+    v[0], v[-1] = v[1], v[-2]
+    return v
+
+
 def _merge_static(segs: list[tuple[int, int, str, str]]) -> list[tuple[int, int, str, str]]:
-    """Merge consecutive static instances of the same pose (one hold, two words)."""
+    """Merge consecutive static instances (one hold split over two runs or words).
+
+    The merged hold takes the symbol of its longer part.
+    """
     out: list[tuple[int, int, str, str]] = []
     for seg in segs:
-        if out and seg[3] == "static" and out[-1][3] == "static" and out[-1][2] == seg[2]:
-            out[-1] = (out[-1][0], seg[1], seg[2], "static")
+        if out and seg[3] == "static" and out[-1][3] == "static":
+            prev = out[-1]
+            name = prev[2] if prev[1] - prev[0] >= seg[1] - seg[0] else seg[2]
+            out[-1] = (prev[0], seg[1], name, "static")
         else:
             out.append(seg)
     return out

@@ -361,8 +361,17 @@ class _Search:
         bound = self.best_cost - _EPS
         if lex + lex_lb + code_lb >= bound:
             return
-        if self._dp_bound(V, sub_v, counts, lex, stretches, occs) >= bound:
-            return
+        # Bound 2 holds for every tangent point m0: try the incumbent's number of
+        # uses, then the number of uses of the bound's own parse.
+        m0 = float(max(self.best_m, 1))
+        for _ in range(3):
+            value, n_uses = self._dp_bound(m0, sub_v, counts, lex, stretches, occs)
+            if value >= bound:
+                return
+            m_next = float(max(M + n_uses, 1))
+            if abs(m_next - m0) < 0.5:
+                break
+            m0 = m_next
         assert best_opts is not None
         # Value ordering: words that would compress the remaining text most first.
         rest = [sents[sid][lo:hi] for sid, lo, hi in stretches]
@@ -379,13 +388,13 @@ class _Search:
 
     def _dp_bound(
         self,
-        V: list[str],
+        m0: float,
         sub_v: frozenset[str],
         counts: dict[str, int],
         lex: int,
         stretches: list[tuple[int, int, int]],
         occs: list[list[tuple[int, int, str]]],
-    ) -> float:
+    ) -> tuple[float, int]:
         """Bound 2: per-use linear lower bound on the code length, then a DP.
 
         With ``U_w >= c_w`` (uses are non-overlapping occurrences) the chord of
@@ -399,13 +408,13 @@ class _Search:
         """
         sents = self.sentences
         occ_total = self.occ_total
-        m0 = float(max(self.best_m, 1))
         lm = math.log2(m0) + _LOG2E
         upper = dict(counts)
         for occ in occs:
             for _, _, v in occ:
                 upper[v] += 1
         total = lex - m0 * _LOG2E
+        n_uses = 0
         for v, c in counts.items():
             if c:
                 total += c * (lm - math.log2(upper[v]))
@@ -424,12 +433,14 @@ class _Search:
                 if a_max[i - 1] > a_max[i]:
                     a_max[i] = a_max[i - 1]
             dp = [0.0] + [math.inf] * n
+            uses = [0] * (n + 1)
             for i in range(1, n + 1):
                 best = math.inf
+                arg = 0
                 for j, cv in ends_v.get(i, ()):
                     val = dp[j] + cv
                     if val < best:
-                        best = val
+                        best, arg = val, j
                 for j in range(i - 1, a_max[i], -1):
                     w = s[lo + j : lo + i]
                     if w in sub_v:
@@ -437,10 +448,12 @@ class _Search:
                     u = occ_total[w]
                     val = dp[j] + len(w) / u + lm - math.log2(u)
                     if val < best:
-                        best = val
+                        best, arg = val, j
                 dp[i] = best
+                uses[i] = uses[arg] + 1
             total += dp[n]
-        return total
+            n_uses += uses[n]
+        return total, n_uses
 
 
 def mdl_vocabulary(
