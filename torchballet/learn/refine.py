@@ -172,7 +172,8 @@ def initial_segments(
                 hi -= 1
             out.extend(head)
             if lo < hi:
-                out.append((int(rs[lo][0]), int(rs[hi - 1][1]), word, "dynamic"))
+                # the word less its held poses: named by the letters that remain
+                out.append((int(rs[lo][0]), int(rs[hi - 1][1]), sent[lo:hi], "dynamic"))
             out.extend(tail)
         merged = _merge_static(out)
         if group_moves:
