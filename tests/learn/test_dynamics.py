@@ -21,8 +21,10 @@ def _simulate(a, d, b, m, l, seed):
 
 
 def test_linear_dynamics_recovers_parameters(seed):
-    a = torch.tensor([[0.9, 0.1, 0.0, 0.0], [0.0, 0.8, 0.0, 0.1], [0.0, 0.0, 0.95, 0.0],
-                      [0.05, 0.0, 0.0, 0.7]], dtype=torch.float64)
+    a = torch.tensor(
+        [[0.9, 0.1, 0.0, 0.0], [0.0, 0.8, 0.0, 0.1], [0.0, 0.0, 0.95, 0.0], [0.05, 0.0, 0.0, 0.7]],
+        dtype=torch.float64,
+    )
     d = torch.tensor([0.1, -0.2, 0.05, 0.3], dtype=torch.float64)
     b = torch.diag(torch.tensor([0.05, 0.02, 0.03, 0.04], dtype=torch.float64))
     x = _simulate(a, d, b, 200, 30, seed)

@@ -6,14 +6,20 @@ import torch
 
 import torchballet
 from torchballet.data.synthetic import synthetic_ballet
-from torchballet.errors import ConfigError, NotFittedError, ShapeError, TorchballetError, ValueRangeError
+from torchballet.errors import (
+    ConfigError,
+    NotFittedError,
+    ShapeError,
+    TorchballetError,
+    ValueRangeError,
+)
 from torchballet.learn import FitConfig, MotionModel, MotionModelEstimator, fit, fit_clips
 from torchballet.learn.estimator import boundaries_of, boundary_scores, frame_accuracy, frame_labels
 
 SMALL = {"n_clusters": 16, "n_symbols": 12}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def fitted(seed: int = 11):
     clips = synthetic_ballet(1, seed=seed, n_moves=8)
     return clips, fit_clips(clips, **SMALL)
@@ -62,8 +68,10 @@ def test_segment_on_training_data_consistent():
         segs = model.segment(clips[0].angles[:, a])
         f1 = _pooled_f1([(segs, model.segments[a])])
         assert f1 >= 0.9
-        acc = np.mean(np.array(frame_labels(segs, clips[0].n_frames))
-                      == np.array(frame_labels(model.segments[a], clips[0].n_frames)))
+        acc = np.mean(
+            np.array(frame_labels(segs, clips[0].n_frames))
+            == np.array(frame_labels(model.segments[a], clips[0].n_frames))
+        )
         assert acc >= 0.9
 
 

@@ -17,21 +17,74 @@ def make_model() -> MotionModel:
     p1 = torch.tensor([1.0, 0.6, -0.4, 1.2])
     eye = torch.eye(4)
     prims = [
-        Primitive("move:0->1", "dynamic", _ramp(p0, p1, 20), eye, torch.zeros(4), 0.01 * eye,
-                  20.0, 2.0, 0.1, 12, 30),
-        Primitive("move:1->0", "dynamic", _ramp(p1, p0, 20), eye, torch.zeros(4), 0.01 * eye,
-                  20.0, 2.0, 0.1, 12, 30),
-        Primitive("static:a", "static", p0.expand(15, 4).clone(), 0.9 * eye, 0.1 * p0, 0.01 * eye,
-                  15.0, 3.0, 0.1, 8, 30),
-        Primitive("static:b", "static", p1.expand(15, 4).clone(), 0.9 * eye, 0.1 * p1, 0.01 * eye,
-                  15.0, 3.0, 0.1, 8, 30),
+        Primitive(
+            "move:0->1",
+            "dynamic",
+            _ramp(p0, p1, 20),
+            eye,
+            torch.zeros(4),
+            0.01 * eye,
+            20.0,
+            2.0,
+            0.1,
+            12,
+            30,
+        ),
+        Primitive(
+            "move:1->0",
+            "dynamic",
+            _ramp(p1, p0, 20),
+            eye,
+            torch.zeros(4),
+            0.01 * eye,
+            20.0,
+            2.0,
+            0.1,
+            12,
+            30,
+        ),
+        Primitive(
+            "static:a",
+            "static",
+            p0.expand(15, 4).clone(),
+            0.9 * eye,
+            0.1 * p0,
+            0.01 * eye,
+            15.0,
+            3.0,
+            0.1,
+            8,
+            30,
+        ),
+        Primitive(
+            "static:b",
+            "static",
+            p1.expand(15, 4).clone(),
+            0.9 * eye,
+            0.1 * p1,
+            0.01 * eye,
+            15.0,
+            3.0,
+            0.1,
+            8,
+            30,
+        ),
     ]
-    trans = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0],
-                          [0.0, 1.0, 0.0, 0.0]])
-    return MotionModel(primitives=prims, transitions=trans, initial=torch.tensor([0.0, 0.0, 1.0, 0.0]),
-                       fps=25.0, segments=[[(0, 15, 2), (15, 35, 0)]], symbol_centers=torch.zeros(3, 4),
-                       vocabulary=["ab", "c"], sentences=["abc"], energies=[3.0, 2.0],
-                       noise_var=1e-3)
+    trans = torch.tensor(
+        [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
+    )
+    return MotionModel(
+        primitives=prims,
+        transitions=trans,
+        initial=torch.tensor([0.0, 0.0, 1.0, 0.0]),
+        fps=25.0,
+        segments=[[(0, 15, 2), (15, 35, 0)]],
+        symbol_centers=torch.zeros(3, 4),
+        vocabulary=["ab", "c"],
+        sentences=["abc"],
+        energies=[3.0, 2.0],
+        noise_var=1e-3,
+    )
 
 
 def _sequence(seed):
@@ -39,7 +92,13 @@ def _sequence(seed):
     m = make_model()
     g = torch.Generator().manual_seed(seed)
     p0, p1 = m.primitives[2].mean[0], m.primitives[3].mean[0]
-    parts = [p0.expand(17, 4), _ramp(p0, p1, 22), p1.expand(12, 4), _ramp(p1, p0, 18), p0.expand(14, 4)]
+    parts = [
+        p0.expand(17, 4),
+        _ramp(p0, p1, 22),
+        p1.expand(12, 4),
+        _ramp(p1, p0, 18),
+        p0.expand(14, 4),
+    ]
     x = torch.cat(parts) + 0.01 * torch.randn(83, 4, generator=g)
     return x, [(0, 17, 2), (17, 39, 0), (39, 51, 3), (51, 69, 1), (69, 83, 2)]
 
@@ -55,13 +114,20 @@ def test_save_load_round_trip_exact(tmp_path):
     m = make_model()
     m.save(tmp_path / "m.pt")
     m2 = MotionModel.load(tmp_path / "m.pt")
-    assert m2.vocabulary == m.vocabulary and m2.segments == m.segments and m2.sentences == m.sentences
+    assert (
+        m2.vocabulary == m.vocabulary and m2.segments == m.segments and m2.sentences == m.sentences
+    )
     assert m2.energies == m.energies and m2.noise_var == m.noise_var and m2.fps == m.fps
     assert torch.equal(m2.transitions, m.transitions) and torch.equal(m2.initial, m.initial)
     assert torch.equal(m2.symbol_centers, m.symbol_centers)
     for a, b in zip(m.primitives, m2.primitives):
         assert (a.name, a.kind, a.duration_mean, a.duration_std, a.speed_std) == (
-            b.name, b.kind, b.duration_mean, b.duration_std, b.speed_std)
+            b.name,
+            b.kind,
+            b.duration_mean,
+            b.duration_std,
+            b.speed_std,
+        )
         assert (a.duration_min, a.duration_max) == (b.duration_min, b.duration_max)
         for f in ("mean", "A", "D", "B"):
             assert torch.equal(getattr(a, f), getattr(b, f))

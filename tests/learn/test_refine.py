@@ -106,7 +106,9 @@ def test_initial_segments_exceptions():
 
 def test_resample_cardinality():
     data = torch.arange(20.0).view(10, 2)
-    out, mask = resample_segments(data, torch.tensor([0, 4]), torch.tensor([4, 6]), torch.tensor([3, 5]))
+    out, mask = resample_segments(
+        data, torch.tensor([0, 4]), torch.tensor([4, 6]), torch.tensor([3, 5])
+    )
     assert out.shape == (2, 5, 2) and mask.sum().item() == 8
     assert torch.allclose(out[0, 0], data[0]) and torch.allclose(out[0, 2], data[3])
     assert torch.allclose(out[1, 4], data[9])
@@ -117,7 +119,11 @@ def test_warped_residuals_match_naive(seed):
     data = torch.randn(60, 4, generator=g, dtype=torch.float64)
     means = torch.randn(2, 7, 4, generator=g, dtype=torch.float64)
     ml = torch.tensor([7, 5])
-    starts, lens, labs = torch.tensor([0, 10, 30]), torch.tensor([10, 13, 1]), torch.tensor([0, 1, 1])
+    starts, lens, labs = (
+        torch.tensor([0, 10, 30]),
+        torch.tensor([10, 13, 1]),
+        torch.tensor([0, 1, 1]),
+    )
     got = warped_residuals(data, starts, lens, labs, means, ml)
     for i in range(3):
         s, d, k = int(starts[i]), int(lens[i]), int(labs[i])
@@ -136,11 +142,24 @@ def test_warped_residuals_match_naive(seed):
 def test_residual_zero_for_exact_mean():
     m = torch.linspace(0, 1, 11, dtype=torch.float64).view(11, 1).repeat(1, 4)
     data = torch.cat([m, m])
-    means = primitive_means(data, torch.tensor([0, 11]), torch.tensor([11, 11]), torch.tensor([0, 0]),
-                            torch.tensor([11]))
+    means = primitive_means(
+        data,
+        torch.tensor([0, 11]),
+        torch.tensor([11, 11]),
+        torch.tensor([0, 0]),
+        torch.tensor([11]),
+    )
     assert torch.allclose(means[0], m)
-    e = segment_energy(data, torch.tensor([0, 11]), torch.tensor([11, 11]), torch.tensor([0, 0]), means,
-                       torch.tensor([11]), alpha=0.0, beta=0.0)
+    e = segment_energy(
+        data,
+        torch.tensor([0, 11]),
+        torch.tensor([11, 11]),
+        torch.tensor([0, 0]),
+        means,
+        torch.tensor([11]),
+        alpha=0.0,
+        beta=0.0,
+    )
     assert e == pytest.approx(0.0, abs=1e-12)
 
 

@@ -68,6 +68,10 @@ class FitConfig:
             :func:`~torchballet.learn.refine.initial_segments`); ``False`` keeps
             every MDL word as its own primitive (the paper's setting, which needs a
             vocabulary whose words are whole moves).
+        hold_speed: a symbol run whose smoothed speed drops below this fraction of
+            the 95th percentile speed is a (short) hold too; ``0`` disables.
+        pose_merge_distance: static primitives with mean poses closer than this
+            (radians) are merged into one; ``0`` disables.
         node_limit: search-node cap of the MDL vocabulary search (``None``: none).
         alpha: weight of the total mean-trajectory length in the energy ``E`` (eq. 1).
         beta: weight of the number of segments in ``E`` (radians^2 per segment).
@@ -88,6 +92,8 @@ class FitConfig:
     static_min_s: float = 0.5
     trim_static: bool = True
     group_moves: bool = True
+    hold_speed: float = 0.1
+    pose_merge_distance: float = 0.3
     node_limit: int | None = 3000
     alpha: float = 0.01
     beta: float = 0.1
@@ -203,6 +209,8 @@ def fit(
         static_min_s=cfg.static_min_s,
         sequences=seqs if cfg.trim_static else None,
         group_moves=cfg.group_moves,
+        hold_speed=cfg.hold_speed,
+        pose_merge_distance=cfg.pose_merge_distance,
     )
     k_n = len(init.names)
     # Section 3.3: segmental K-means in the continuous domain (eq. 1).
@@ -359,7 +367,8 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
         """
         seed = self.random_state
         if seed is None:
-            seed = int(np.random.SeedSequence().entropy % (2**63))
+            entropy: Any = np.random.SeedSequence().entropy
+            seed = int(entropy) % (2**63)
         self.model_ = fit(
             X,
             self.fps,

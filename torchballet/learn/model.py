@@ -262,10 +262,10 @@ class MotionModel:
         out: list[tuple[int, int, int]] = []
         e, k = t_len, int(delta[t_len].argmin())
         while e > 0:
-            s = e - int(dur_np[k, arg_d[e, k]])
-            out.append((s, e, k))
-            k_prev = int(arg_prev[s, k]) if s > 0 else -1
-            e, k = s, k_prev
+            s0 = e - int(dur_np[k, arg_d[e, k]])
+            out.append((s0, e, k))
+            k_prev = int(arg_prev[s0, k]) if s0 > 0 else -1
+            e, k = s0, k_prev
         out.reverse()
         return out
 

@@ -107,7 +107,9 @@ def _sq_dists(X: torch.Tensor, centers: torch.Tensor) -> torch.Tensor:
     return (X[:, None, :] - centers[None, :, :]).pow(2).sum(-1)
 
 
-def fcm_init(X: torch.Tensor, n_clusters: int, *, generator: torch.Generator | None = None) -> torch.Tensor:
+def fcm_init(
+    X: torch.Tensor, n_clusters: int, *, generator: torch.Generator | None = None
+) -> torch.Tensor:
     """K-means++ seeding of the centres.
 
     Args:
@@ -328,7 +330,9 @@ def labels_to_runs(labels: torch.Tensor) -> list[tuple[int, int, int]]:
     return runs
 
 
-def smooth_labels(memberships: torch.Tensor, *, margin: float = 0.1, min_dwell: int = 3) -> torch.Tensor:
+def smooth_labels(
+    memberships: torch.Tensor, *, margin: float = 0.1, min_dwell: int = 3
+) -> torch.Tensor:
     """Anti-chatter labelling of one sequence: hysteresis, then minimum dwell.
 
     Args:
@@ -456,7 +460,9 @@ def symbolize(
     if not isinstance(n_symbols, int) or n_symbols < 2:
         raise ConfigError(f"n_symbols must be an int >= 2, got {n_symbols!r}")
     if n_symbols > len(SYMBOLS):
-        raise ConfigError(f"n_symbols must be <= {len(SYMBOLS)} (letters available), got {n_symbols}")
+        raise ConfigError(
+            f"n_symbols must be <= {len(SYMBOLS)} (letters available), got {n_symbols}"
+        )
     if not isinstance(n_clusters, int) or n_clusters < n_symbols:
         raise ConfigError(f"n_clusters must be an int >= n_symbols={n_symbols}, got {n_clusters!r}")
     if not isinstance(min_dwell, int) or min_dwell < 1:
@@ -500,4 +506,6 @@ def symbolize(
     u_parts = [p[:, perm] for p in u_parts]
     runs = [labels_to_runs(lab) for lab in labels]
     sentences = ["".join(SYMBOLS[r[2]] for r in rs) for rs in runs]
-    return Symbolization(centers=centers, labels=labels, sentences=sentences, runs=runs, memberships=u_parts)
+    return Symbolization(
+        centers=centers, labels=labels, sentences=sentences, runs=runs, memberships=u_parts
+    )

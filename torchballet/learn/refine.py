@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -97,6 +98,7 @@ def initial_segments(
     tau_min: float = 0.05,
     group_moves: bool = False,
     hold_speed: float = 0.1,
+    pose_merge_distance: float = 0.3,
 ) -> InitialSegmentation:
     """Segment frames by word instances and cut long boundary runs out as static poses.
 
@@ -122,6 +124,9 @@ def initial_segments(
             when the smoothed speed somewhere inside it drops below ``hold_speed``
             times the 95th percentile speed (short holds between moves).
         hold_speed: relative speed threshold of a short hold (``0`` disables).
+        pose_merge_distance: with ``sequences``, static primitives whose mean poses
+            are closer than this (radians, Euclidean over ``J``) are one pose
+            (a held pose can straddle two symbols); ``0`` disables.
 
     Returns:
         The primitive names and kinds and the per-sequence segments; segments are
@@ -175,12 +180,15 @@ def initial_segments(
                 # the word less its held poses: named by the letters that remain
                 out.append((int(rs[lo][0]), int(rs[hi - 1][1]), sent[lo:hi], "dynamic"))
             out.extend(tail)
-        merged = _merge_static(out)
+        raw.append(_merge_static(out))
+    if sequences is not None and pose_merge_distance > 0:
+        rename = _merge_poses(raw, sequences, pose_merge_distance)
+        raw = [_merge_static([(a, b, rename.get(n, n), k) for a, b, n, k in segs]) for segs in raw]
+    for i in range(len(raw)):
         if group_moves:
-            merged = _group_moves(merged)
+            raw[i] = _group_moves(raw[i])
         if sequences is not None:
-            merged = _trim_static(merged, sequences[i], tau_min)
-        raw.append(merged)
+            raw[i] = _trim_static(raw[i], sequences[i], tau_min)
     names_dyn: list[str] = []
     names_static: set[str] = set()
     for segs in raw:
@@ -229,7 +237,7 @@ def _trim_static(
     The hold's pose is the mean of its core (frames near the run's median pose);
     each boundary with a move is placed at the move's onset (:func:`_onset`).
     """
-    out = [list(seg) for seg in segs]
+    out: list[list[Any]] = [list(seg) for seg in segs]
     xd = x.to(torch.float64)
     for j, (s, e, _, kind) in enumerate(segs):  # one pass at initialisation
         if kind != "static" or e - s < 4:
@@ -285,6 +293,38 @@ def _group_moves(segs: list[tuple[int, int, str, str]]) -> list[tuple[int, int, 
         out.append((segs[j][0], segs[k - 1][1], f"move:{a}->{b}", "dynamic"))
         j = k
     return out
+
+
+def _merge_poses(
+    raw: list[list[tuple[int, int, str, str]]],
+    sequences: Sequence[torch.Tensor],
+    distance: float,
+) -> dict[str, str]:
+    """Map static names with nearby mean poses to one representative (single linkage)."""
+    sums: dict[str, torch.Tensor] = {}
+    counts: dict[str, int] = {}
+    for segs, x in zip(raw, sequences):
+        for a, b, name, kind in segs:
+            if kind == "static":
+                sums[name] = sums.get(name, 0) + x[a:b].to(torch.float64).sum(0)
+                counts[name] = counts.get(name, 0) + (b - a)
+    names = sorted(sums, key=lambda n: -counts[n])  # the most held name represents
+    if len(names) < 2:
+        return {}
+    poses = torch.stack([sums[n] / counts[n] for n in names])
+    close = torch.cdist(poses, poses) < distance
+    parent = list(range(len(names)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i, j in torch.nonzero(torch.triu(close, diagonal=1)).tolist():
+        ri, rj = root(i), root(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    return {n: names[root(i)] for i, n in enumerate(names) if root(i) != i}
 
 
 def _speed(x: torch.Tensor) -> torch.Tensor:

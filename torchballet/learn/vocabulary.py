@@ -59,9 +59,11 @@ example when a once-used long word pays for itself), which the tests measure.
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from torchballet.errors import ConfigError, ValueRangeError
 
@@ -84,13 +86,17 @@ class Vocabulary:
         words: the distinct words, in order of first use in the parses.
         parses: one list of words per sentence, concatenating exactly to it.
         description_length: ``sum |w| - sum_i c_i log2(c_i / M)`` in bits/symbols.
-        nodes: number of search nodes visited (a measure of the work done).
+        nodes: number of search nodes expanded (a measure of the work done).
+        complete: ``True`` when the search ran to the end (no node or time limit
+            hit): then, without screening, ``description_length`` is the global
+            optimum.
     """
 
     words: list[str]
     parses: list[list[str]]
     description_length: float
     nodes: int = 0
+    complete: bool = True
 
 
 def _xlog2x(c: float) -> float:
@@ -174,9 +180,7 @@ def is_valid_vocabulary(words: Sequence[str], sentences: Sequence[str]) -> bool:
 
 def _check_sentences(sentences: object) -> list[str]:
     if isinstance(sentences, str) or not isinstance(sentences, (list, tuple)):
-        raise ConfigError(
-            f"sentences must be a list of str, got {type(sentences).__name__}"
-        )
+        raise ConfigError(f"sentences must be a list of str, got {type(sentences).__name__}")
     if len(sentences) == 0:
         raise ConfigError("sentences is empty: need at least one non-empty sentence")
     for i, s in enumerate(sentences):
@@ -190,6 +194,20 @@ def _check_sentences(sentences: object) -> list[str]:
 _LOG2E = math.log2(math.e)
 
 
+class _Node(NamedTuple):
+    """A search node after propagation: what is parsed, and where to branch."""
+
+    V: list[str]
+    sub_v: frozenset[str]
+    counts: dict[str, int]
+    M: int
+    S: float
+    lex: int
+    stretches: list[tuple[int, int, int]]
+    options: list[str]
+    lower_bound: float
+
+
 class _Search:
     """Branch and bound over substring-free vocabularies (see the module docstring)."""
 
@@ -199,9 +217,12 @@ class _Search:
         screening: bool,
         node_limit: int | None,
         incumbent: list[str] | None = None,
+        time_limit: float | None = None,
     ) -> None:
         self.sentences = sentences
         self.node_limit = node_limit
+        self.deadline = None if time_limit is None else time.perf_counter() + time_limit
+        self.stopped = False
         self.nodes = 0
         self.exhausted = False
         text_counts: Counter[str] = Counter()
@@ -237,10 +258,36 @@ class _Search:
 
     def run(self) -> None:
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
-        self._dfs([], frozenset(), {}, 0, 0.0, 0, regions)
-        self.exhausted = self.node_limit is None or self.nodes <= self.node_limit
+        root = self._expand([], frozenset(), {}, 0, 0.0, 0, regions)
+        if root is not None:
+            self._search(root)
+        self.exhausted = not self.stopped
 
-    def _dfs(
+    def _search(self, node: _Node) -> None:
+        """Expand every child, then visit them best lower bound first."""
+        children = []
+        for w in node.options:
+            counts_w = dict(node.counts)
+            counts_w[w] = 0
+            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
+            child = self._expand(
+                [*node.V, w],
+                node.sub_v | subs,
+                counts_w,
+                node.M,
+                node.S,
+                node.lex + len(w),
+                node.stretches,
+            )
+            if child is not None:
+                children.append(child)
+        children.sort(key=lambda c: c.lower_bound)
+        for child in children:
+            if child.lower_bound >= self.best_cost - _EPS:
+                break
+            self._search(child)
+
+    def _expand(
         self,
         V: list[str],
         sub_v: frozenset[str],
@@ -249,10 +296,15 @@ class _Search:
         S: float,
         lex: int,
         regions: list[tuple[int, int, int]],
-    ) -> None:
+    ) -> _Node | None:
+        """Propagate forced words, then bound; ``None`` for leaves and cut nodes."""
         self.nodes += 1
-        if self.node_limit is not None and self.nodes > self.node_limit:
-            return
+        if self.stopped or (self.node_limit is not None and self.nodes > self.node_limit):
+            self.stopped = True
+            return None
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            self.stopped = True
+            return None
         sents = self.sentences
         # Strip forced words from both ends of every stretch (at most one fits).
         stretches: list[tuple[int, int, int]] = []
@@ -290,7 +342,7 @@ class _Search:
                 self.best_cost = cost
                 self.best_words = list(V)
                 self.best_m = M
-            return
+            return None
         # Options at every stretch end, and the data of the lower bounds.
         allowed = self.allowed
         t = len(stretches)
@@ -331,7 +383,7 @@ class _Search:
                     # Screening keeps a once-occurring word where nothing else fits.
                     opts = spare
                 if not opts:
-                    return
+                    return None
                 min_len_lb = max(min_len_lb, len(opts[0]))
                 if len(opts) < best_n:
                     best_n, best_opts = len(opts), opts
@@ -355,19 +407,19 @@ class _Search:
         code_lb = tot - S - _xlog2x(D)
         if counts:
             cmax = max(counts.values())
-            code_lb = min(
-                code_lb, tot - S + _xlog2x(cmax) - _xlog2x(cmax + D - t) - _xlog2x(t)
-            )
+            code_lb = min(code_lb, tot - S + _xlog2x(cmax) - _xlog2x(cmax + D - t) - _xlog2x(t))
         bound = self.best_cost - _EPS
-        if lex + lex_lb + code_lb >= bound:
-            return
+        lower = lex + lex_lb + code_lb
+        if lower >= bound:
+            return None
         # Bound 2 holds for every tangent point m0: try the incumbent's number of
         # uses, then the number of uses of the bound's own parse.
         m0 = float(max(self.best_m, 1))
         for _ in range(3):
             value, n_uses = self._dp_bound(m0, sub_v, counts, lex, stretches, occs)
+            lower = max(lower, value)
             if value >= bound:
-                return
+                return None
             m_next = float(max(M + n_uses, 1))
             if abs(m_next - m0) < 0.5:
                 break
@@ -380,11 +432,8 @@ class _Search:
             n_occ = sum(r.count(w) for r in rest)
             return (-(n_occ - 1) * len(w), -len(w))
 
-        for w in sorted(best_opts, key=gain):
-            counts_w = dict(counts)
-            counts_w[w] = 0
-            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
-            self._dfs([*V, w], sub_v | subs, counts_w, M, S, lex + len(w), stretches)
+        opts = sorted(best_opts, key=gain)
+        return _Node(V, sub_v, counts, M, S, lex, stretches, opts, lower)
 
     def _dp_bound(
         self,
@@ -457,7 +506,11 @@ class _Search:
 
 
 def mdl_vocabulary(
-    sentences: list[str], screening: bool = True, *, node_limit: int | None = None
+    sentences: list[str],
+    screening: bool = True,
+    *,
+    node_limit: int | None = None,
+    time_limit: float | None = None,
 ) -> Vocabulary:
     """Minimum-description-length vocabulary of the sentences (Sec. 3.2).
 
@@ -470,7 +523,9 @@ def mdl_vocabulary(
         screening: apply the paper's candidate screening (faster, may miss the
             optimum); ``False`` returns a global optimum.
         node_limit: optional cap on search nodes; when it is hit the best
-            vocabulary found so far is returned (no longer guaranteed optimal).
+            vocabulary found so far is returned (no longer guaranteed optimal;
+            ``complete`` is then ``False``).
+        time_limit: optional cap on the search time in seconds, same effect.
 
     Returns:
         :class:`Vocabulary` with the words, the parse of every sentence and the
@@ -486,7 +541,11 @@ def mdl_vocabulary(
         (['abc', 'x'], ['x', 'abc'])
     """
     sents = _check_sentences(sentences)
-    search = _Search(sents, screening, node_limit)
+    if node_limit is not None and node_limit < 1:
+        raise ConfigError(f"node_limit must be >= 1 or None, got {node_limit}")
+    if time_limit is not None and not time_limit > 0:
+        raise ConfigError(f"time_limit must be > 0 or None, got {time_limit}")
+    search = _Search(sents, screening, node_limit, time_limit=time_limit)
     search.run()
     parses = []
     for s in sents:
@@ -505,4 +564,5 @@ def mdl_vocabulary(
         parses=parses,
         description_length=description_length(parses),
         nodes=search.nodes,
+        complete=search.exhausted,
     )

@@ -1,12 +1,20 @@
 """Image edges as straight line segments: Canny, then a fast line detector.
 
-Once per frame (seed paper, section 3.2): the Canny edge map (``kornia.filters.canny``)
-is fed to OpenCV's ``FastLineDetector`` (``cv2.ximgproc``) as an edge image, and the
-segments longer than a minimum are kept, longest first, padded to a common ``S``.
+Once per frame (seed paper, section 3.2): the Canny edge map is fed to OpenCV's
+``FastLineDetector`` (``cv2.ximgproc``) as an edge image, and the segments longer than a
+minimum are kept, longest first, padded to a common ``S``.
+
+Two Canny implementations are registered in :data:`EDGE_DETECTORS`: ``"opencv"``
+(``cv2.Canny`` on the uint8 grey image after a Gaussian blur, the default: edges are
+measurements of the image, not of the pose, so they need no gradient, and it is one to
+two orders of magnitude faster) and ``"kornia"`` (``kornia.filters.canny``, a torch
+implementation). Both take thresholds on the gradient magnitude of the grey image in
+``[0, 1]`` as measured by the (unnormalised) 3x3 Sobel filter.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import cv2
@@ -17,7 +25,13 @@ import torch
 from torchballet._checks import check_finite, check_shape
 from torchballet.errors import ConfigError, ShapeError
 
-__all__ = ["SegmentSet", "canny_edges", "detect_segments"]
+__all__ = ["EDGE_DETECTORS", "SegmentSet", "canny_edges", "detect_segments"]
+
+#: Names of the Canny implementations :func:`canny_edges` accepts.
+EDGE_DETECTORS = ("opencv", "kornia")
+
+# Both use the unnormalised 3x3 Sobel; OpenCV's works on grey levels 0..255.
+_OPENCV_GRADIENT_SCALE = 255.0
 
 
 class SegmentSet(NamedTuple):
@@ -49,9 +63,38 @@ def _check_frames(frames: torch.Tensor) -> None:
     check_finite(frames, "frames", frame_dim=0)
 
 
+def check_edge_detector(name: str) -> None:
+    """Raise :class:`ConfigError` unless ``name`` is one of :data:`EDGE_DETECTORS`."""
+    if name not in EDGE_DETECTORS:
+        raise ConfigError(
+            f"unknown edge detector {name!r}; valid names: {', '.join(EDGE_DETECTORS)}"
+        )
+
+
+def _grey_uint8(frames: torch.Tensor) -> np.ndarray:
+    """ITU-R 601 grey levels (kornia's and OpenCV's weights) as uint8, ``(B, H, W)``."""
+    rgb = frames.detach().to(torch.float32)
+    grey = rgb[:, 0] * 0.299 + rgb[:, 1] * 0.587 + rgb[:, 2] * 0.114
+    return grey.mul_(255.0).add_(0.5).clamp_(0.0, 255.0).to(torch.uint8).cpu().numpy()
+
+
+def _opencv_canny(
+    frames: torch.Tensor, low_threshold: float, high_threshold: float, sigma: float
+) -> np.ndarray:
+    """Canny of each frame with OpenCV, ``(B, H, W)`` uint8 in ``{0, 255}``."""
+    low = low_threshold * _OPENCV_GRADIENT_SCALE
+    high = high_threshold * _OPENCV_GRADIENT_SCALE
+    out = []
+    for grey in _grey_uint8(frames):  # one call per frame
+        # kornia.filters.canny's default 5x5 Gaussian, same sigma.
+        blurred = cv2.GaussianBlur(grey, (5, 5), sigma, borderType=cv2.BORDER_REFLECT)
+        out.append(cv2.Canny(blurred, low, high, apertureSize=3, L2gradient=True))
+    return np.stack(out)
+
+
 def canny_edges(
     frames: torch.Tensor, low_threshold: float = 0.08, high_threshold: float = 0.2,
-    sigma: float = 1.0,
+    sigma: float = 1.0, *, detector: str = "opencv",
 ) -> torch.Tensor:
     """Canny edge map of RGB frames.
 
@@ -60,24 +103,47 @@ def canny_edges(
         low_threshold: hysteresis low threshold on the gradient magnitude.
         high_threshold: hysteresis high threshold.
         sigma: standard deviation of the Gaussian smoothing, pixels.
+        detector: ``"opencv"`` (``cv2.Canny``, fast, no gradient) or ``"kornia"``
+            (``kornia.filters.canny``).
 
     Returns:
         binary edge map (0. or 1.) with shape :math:`(B, 1, H, W)`.
+
+    Raises:
+        ConfigError: for bad thresholds or an unknown ``detector``.
 
     Example:
         >>> canny_edges(torch.rand(2, 3, 32, 48)).shape
         torch.Size([2, 1, 32, 48])
     """
     _check_frames(frames)
+    check_edge_detector(detector)
     if not 0.0 < low_threshold < high_threshold:
         raise ConfigError(
             f"need 0 < low_threshold < high_threshold, got {low_threshold}, {high_threshold}"
         )
+    return edge_maps(frames, low_threshold, high_threshold, sigma, detector)
+
+
+def edge_maps(
+    frames: torch.Tensor, low_threshold: float, high_threshold: float, sigma: float,
+    detector: str,
+) -> torch.Tensor:
+    """:func:`canny_edges` without the input checks (for callers that made them)."""
+    if detector == "opencv":
+        maps = _opencv_canny(frames, low_threshold, high_threshold, sigma)
+        return torch.from_numpy(maps).unsqueeze(1).to(frames.device, torch.float32).div_(255.0)
     _, edges = kornia.filters.canny(
         frames.float(), low_threshold=low_threshold, high_threshold=high_threshold,
         sigma=(sigma, sigma),
     )
     return edges
+
+
+@functools.lru_cache(maxsize=8)
+def _line_detector(length: int, distance: float) -> cv2.ximgproc.FastLineDetector:
+    # aperture 0: the input is taken as an edge image (no second Canny inside OpenCV).
+    return cv2.ximgproc.createFastLineDetector(length, distance, 50.0, 50.0, 0, False)
 
 
 def detect_segments(
@@ -90,6 +156,7 @@ def detect_segments(
     max_segments: int = 300,
     distance_threshold: float = 1.5,
     edges: torch.Tensor | None = None,
+    detector: str = "opencv",
 ) -> SegmentSet:
     """Straight line segments of each frame (Canny edges, then FastLineDetector).
 
@@ -102,6 +169,8 @@ def detect_segments(
         max_segments: at most this many segments per frame are kept, longest first.
         distance_threshold: the line detector's outlier distance, pixels.
         edges: a precomputed edge map :math:`(B, 1, H, W)`; computed when ``None``.
+        detector: the Canny implementation used when ``edges`` is ``None``, one of
+            :data:`EDGE_DETECTORS`.
 
     Returns:
         the padded :class:`SegmentSet`, ``S = max(1, most segments in a frame)``.
@@ -118,12 +187,17 @@ def detect_segments(
         raise ConfigError(
             f"need max_segments >= 1 and min_length > 0, got {max_segments}, {min_length}"
         )
+    check_edge_detector(detector)
     if edges is None:
-        edges = canny_edges(frames, low_threshold, high_threshold, sigma)
-    # aperture 0: the input is taken as an edge image (no second Canny inside OpenCV).
-    fld = cv2.ximgproc.createFastLineDetector(
-        int(np.ceil(min_length)), float(distance_threshold), 50.0, 50.0, 0, False
-    )
+        edges = edge_maps(frames, low_threshold, high_threshold, sigma, detector)
+    return segments_from_edges(edges, min_length, max_segments, distance_threshold)
+
+
+def segments_from_edges(
+    edges: torch.Tensor, min_length: float, max_segments: int, distance_threshold: float
+) -> SegmentSet:
+    """:func:`detect_segments` on an edge map :math:`(B, 1, H, W)`, without input checks."""
+    fld = _line_detector(int(np.ceil(min_length)), float(distance_threshold))
     maps = (edges[:, 0] > 0.5).to(torch.uint8).mul_(255).cpu().numpy()
     found: list[np.ndarray] = []
     for edge_map in maps:  # one call per frame
@@ -134,9 +208,12 @@ def detect_segments(
         keep = keep[length[keep] >= min_length][:max_segments]
         found.append(arr[keep])
     s_max = max(1, max(len(a) for a in found))
-    segments = torch.zeros(len(found), s_max, 4, dtype=torch.float32)
-    mask = torch.zeros(len(found), s_max, dtype=torch.bool)
+    segments = np.zeros((len(found), s_max, 4), np.float32)
+    mask = np.zeros((len(found), s_max), bool)
     for b, arr in enumerate(found):
-        segments[b, : len(arr)] = torch.from_numpy(arr)
+        segments[b, : len(arr)] = arr
         mask[b, : len(arr)] = True
-    return SegmentSet(segments=segments.to(frames.device), mask=mask.to(frames.device))
+    device = edges.device
+    return SegmentSet(
+        segments=torch.from_numpy(segments).to(device), mask=torch.from_numpy(mask).to(device)
+    )

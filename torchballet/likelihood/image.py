@@ -22,7 +22,12 @@ from torchballet.body.kinematics import ArmBody
 from torchballet.body.projection import LimbProjection, project_limbs, torso_lines
 from torchballet.errors import ConfigError, NotFittedError, ShapeError
 from torchballet.likelihood.distortion import apply_distortion
-from torchballet.likelihood.edges import SegmentSet, canny_edges, detect_segments
+from torchballet.likelihood.edges import (
+    EDGE_DETECTORS,
+    SegmentSet,
+    edge_maps,
+    segments_from_edges,
+)
 from torchballet.likelihood.springs import explained_by_lines, line_log_support
 from torchballet.likelihood.texture import (
     block_histograms,
@@ -41,6 +46,9 @@ class ImageLikelihoodConfig:
         canny_low: Canny hysteresis low threshold (gradient magnitude, image in [0, 1]).
         canny_high: Canny hysteresis high threshold.
         canny_sigma: Canny Gaussian smoothing, pixels.
+        edge_detector: the Canny implementation, one of
+            :data:`~torchballet.likelihood.edges.EDGE_DETECTORS`: ``"opencv"``
+            (``cv2.Canny``, fast; the default) or ``"kornia"`` (``kornia.filters.canny``).
         min_segment_length: shortest line segment kept, pixels.
         max_segments: most segments kept per frame (longest first).
         spring_sigma: decay length of the virtual-spring force, pixels.
@@ -65,6 +73,7 @@ class ImageLikelihoodConfig:
     canny_low: float = 0.08
     canny_high: float = 0.2
     canny_sigma: float = 1.0
+    edge_detector: str = "opencv"
     min_segment_length: float = 8.0
     max_segments: int = 300
     spring_sigma: float = 3.0
@@ -93,6 +102,11 @@ class ImageLikelihoodConfig:
         for name, value in positive.items():
             if not value > 0:
                 raise ConfigError(f"ImageLikelihoodConfig.{name} must be > 0, got {value}")
+        if self.edge_detector not in EDGE_DETECTORS:
+            raise ConfigError(
+                f"ImageLikelihoodConfig.edge_detector must be one of "
+                f"{', '.join(EDGE_DETECTORS)}, got {self.edge_detector!r}"
+            )
         if not 0 < self.canny_low < self.canny_high:
             raise ConfigError(
                 f"need 0 < canny_low < canny_high, got {self.canny_low}, {self.canny_high}"
@@ -241,10 +255,9 @@ class ImageLikelihood:
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
         features = self._features(frames)
-        edges = canny_edges(frames, c.canny_low, c.canny_high, c.canny_sigma)
-        segments = detect_segments(
-            frames, min_length=c.min_segment_length, max_segments=c.max_segments, edges=edges
-        )
+        # _features checked the frames; the edge functions' own checks are skipped.
+        edges = edge_maps(frames, c.canny_low, c.canny_high, c.canny_sigma, c.edge_detector)
+        segments = segments_from_edges(edges, c.min_segment_length, c.max_segments, 1.5)
         weight = segments.mask.to(torch.float32)
         if c.explain_torso:
             torso = torso_lines(self.body, self.camera).to(segments.segments.device)
@@ -336,19 +349,18 @@ class ImageLikelihood:
         assert self.reference_ is not None
         nb, npart = angles.shape[:2]
         proj = self.project(angles)
-        seg = obs.segments.segments
-        edge_limbs = []
-        # A loop over the four limbs (measured faster than folding them into the batch:
-        # each limb is pruned to the few segments near its own particle cloud).
-        for limb in range(4):
-            lines = proj.boundaries[:, :, limb].reshape(nb, 2 * npart, 2, 2)
-            logs = line_log_support(
-                lines, seg, obs.segment_weight,
-                sigma=c.spring_sigma, orientation_power=c.orientation_power,
-                eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
-            )  # (B, 2P)
-            edge_limbs.append(logs.reshape(nb, npart, 2).sum(-1))
-        edge = c.edge_weight * torch.stack(edge_limbs, dim=-1)
+        # The four limbs folded into the batch: (B * 4, 2P) lines, each (video, limb)
+        # pruned to the few segments near its own particle cloud, in one pass.
+        lines = proj.boundaries.transpose(1, 2).reshape(nb * 4, 2 * npart, 2, 2)
+        logs = line_log_support(
+            lines, obs.segments.segments.repeat_interleave(4, dim=0),
+            obs.segment_weight.repeat_interleave(4, dim=0),
+            sigma=c.spring_sigma, orientation_power=c.orientation_power,
+            eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
+        )  # (B * 4, 2P)
+        edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
+        if c.edge_weight != 1.0:
+            edge = c.edge_weight * edge
         texture = texture_log_likelihood(
             obs.features, proj.samples, self.reference_,
             bins=c.bins, weight=c.texture_weight, eps=c.kl_eps,

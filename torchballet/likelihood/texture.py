@@ -12,7 +12,6 @@ the initial pose; the texture log-likelihood of a particle is
 
 from __future__ import annotations
 
-import functools
 import math
 
 import torch
@@ -96,47 +95,40 @@ def block_histograms(features: torch.Tensor, samples: torch.Tensor, bins: int = 
         )
     if bins < 1:
         raise ConfigError(f"bins must be >= 1, got {bins}")
-    nb, nc, h, w = features.shape
     lead, ns = samples.shape[1:-2], samples.shape[-2]
-    grid = samples.reshape(nb, 1, -1, 2)
-    scale = torch.tensor([2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=grid.dtype)
-    grid = grid * scale.to(grid.device) - 1.0
-    vals = F.grid_sample(
-        features.to(grid.dtype), grid, mode="bilinear", padding_mode="border", align_corners=True
-    )  # (B, C, 1, N)
+    hist = _histogram_planes(features, samples.reshape(samples.shape[0], -1, ns, 2), bins)
+    return hist.transpose(1, 2).reshape(features.shape[0], *lead, hist.shape[1])
+
+
+def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) -> torch.Tensor:
+    """Block histograms in bin-major layout: samples ``(B, M, ns, 2)`` -> ``(B, bins^C, M)``.
+
+    Every intermediate keeps the ``M`` blocks innermost (contiguous, vectorised) and
+    the ``ns`` samples of a block in separate planes, so the mean over samples adds
+    whole planes instead of reducing a short inner axis.
+    """
+    nb, nc, h, w = features.shape
+    m, ns = samples.shape[1], samples.shape[2]
     n_bins = bins**nc
     if bins == 1:
-        return torch.ones(nb, *lead, 1, dtype=vals.dtype, device=vals.device)
-    # Triangular kernel = linear interpolation between the two nearest bin centres:
-    # each sample spreads over the 2^C corners of its cell in the joint histogram.
-    # Layout (B, C, N) keeps the sample axis innermost, so every op is contiguous.
-    u = (vals[:, :, 0] * bins - 0.5).clamp(0.0, bins - 1.0)  # (B, C, N)
-    low = u.detach().floor().clamp(max=bins - 2.0)
-    frac = u - low
-    strides = [bins ** (nc - 1 - c) for c in range(nc)]
-    low_flat = (low * torch.tensor(strides, dtype=low.dtype, device=low.device)[:, None]).sum(1)
-    weights: list[torch.Tensor] = [torch.full_like(frac[:, 0], 1.0 / ns)]  # mean over samples
-    offsets: list[int] = [0]
-    for c in range(nc):  # corners of the cell, built from per-channel (1 - f, f)
-        f_c = frac[:, c]
-        g_c = 1.0 - f_c
-        weights = [w * g_c for w in weights] + [w * f_c for w in weights]
-        offsets = offsets + [o + strides[c] for o in offsets]
-    src = torch.stack(weights, dim=1)  # (B, 2^C, N)
-    index = _corner_index(u.shape[-1], ns, n_bins, tuple(offsets), u.device)
-    index = index + low_flat.long().unsqueeze(1)  # (B, 2^C, N) flat bin of each corner
-    hist = torch.zeros(nb, (u.shape[-1] // ns) * n_bins, dtype=src.dtype, device=src.device)
-    hist = hist.scatter_add(1, index.reshape(nb, -1), src.reshape(nb, -1))
-    return hist.reshape(nb, *lead, n_bins)
-
-
-@functools.lru_cache(maxsize=16)
-def _corner_index(
-    n: int, ns: int, n_bins: int, offsets: tuple[int, ...], device: torch.device
-) -> torch.Tensor:
-    """Flat histogram index of block ``i // ns`` plus each corner offset, ``(1, 2^C, n)``."""
-    block = torch.arange(n, device=device) // ns * n_bins
-    return (block + torch.tensor(offsets, device=device).unsqueeze(-1)).unsqueeze(0)
+        return torch.ones(nb, 1, m, dtype=samples.dtype, device=samples.device)
+    # Pixels to grid_sample's [-1, 1] (align_corners=True), sample-major order.
+    scale = torch.tensor(
+        [2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=samples.dtype, device=samples.device
+    )
+    grid = (samples.transpose(1, 2) * scale - 1.0).reshape(nb, 1, ns * m, 2)
+    vals = F.grid_sample(
+        features.to(grid.dtype), grid, mode="bilinear", padding_mode="border", align_corners=True
+    ).reshape(nb, nc, 1, ns * m)
+    # Triangular kernel per channel, (B, C, bins, N); a sample's joint weight is the
+    # product over channels (linear interpolation between the nearest bin centres).
+    centres = torch.arange(bins, dtype=vals.dtype, device=vals.device).reshape(bins, 1)
+    u = (vals * bins - 0.5).clamp(0.0, bins - 1.0)
+    weight = (1.0 - (u - centres).abs()).clamp(min=0.0)
+    joint = weight[:, 0]  # (B, bins, N)
+    for c in range(1, nc):  # channel 0 is the most significant digit of the joint bin
+        joint = (joint.unsqueeze(2) * weight[:, c].unsqueeze(1)).reshape(nb, -1, ns * m)
+    return joint.reshape(nb, n_bins, ns, m).sum(2) * (1.0 / ns)
 
 
 def kl_divergence(
@@ -194,14 +186,19 @@ def texture_log_likelihood(
     check_shape(reference, ("...", 4, n_blocks, n_bins), "reference")
     if not eps > 0:
         raise ConfigError(f"KL smoothing eps must be > 0, got {eps}")
-    obs = block_histograms(features, samples, bins)  # (B, P, 4, nb, n_bins), rows sum to 1
+    nb, npart = samples.shape[:2]
+    ns = samples.shape[-2]
+    # (B, n_bins, P * 4 * n_blocks), rows over the bins sum to 1
+    obs = _histogram_planes(features, samples.reshape(nb, -1, ns, 2), bins)
     ref = reference.to(obs.dtype)
-    if ref.dim() == 4:
-        ref = ref.unsqueeze(1)
+    if ref.dim() == 3:
+        ref = ref.unsqueeze(0)
     # KL(p || q) = sum p log p - sum p log q with p, q smoothed as in kl_divergence;
     # the first sum is per block, only the cross term needs the particles.
-    p = (ref + eps) / (ref.sum(-1, keepdim=True) + n_bins * eps)
-    neg_entropy = (p * p.log()).sum(-1)
-    cross = (torch.log(obs + eps) * p).sum(-1) - math.log(1.0 + n_bins * eps)
-    kl = (neg_entropy - cross).clamp(min=0.0)
+    p = (ref + eps) / (ref.sum(-1, keepdim=True) + n_bins * eps)  # (B or 1, 4, nb, n_bins)
+    neg_entropy = (p * p.log()).sum(-1).reshape(-1, 1, 4 * n_blocks)
+    p_planes = p.reshape(-1, 4 * n_blocks, n_bins).transpose(1, 2).unsqueeze(2)
+    log_q = torch.log(obs + eps).reshape(nb, n_bins, npart, 4 * n_blocks)
+    cross = (log_q * p_planes).sum(1) - math.log(1.0 + n_bins * eps)  # (B, P, 4 * nb)
+    kl = (neg_entropy - cross).clamp(min=0.0).reshape(nb, npart, 4, n_blocks)
     return -weight * kl.sum(-1)

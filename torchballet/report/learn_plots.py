@@ -95,6 +95,8 @@ def plot_vocabulary_graph(model: MotionModel, path: str | Path, *, min_prob: flo
             a = 2 * math.pi * i / max(1, len(ring)) + (0.3 if radius < 1 else 0.0)
             xy[k] = (radius * math.cos(a), radius * math.sin(a))
     fig, ax = plt.subplots(figsize=(7, 7))
+    size = 700.0 if k_n <= 16 else max(120.0, 700.0 * 16 / k_n)
+    font = 9 if k_n <= 16 else 6
     trans = model.transitions.detach().to(torch.float64)
     for i in range(k_n):  # K^2 arrows, K a handful
         for j in range(k_n):
@@ -118,10 +120,11 @@ def plot_vocabulary_graph(model: MotionModel, path: str | Path, *, min_prob: flo
     for k in range(k_n):
         prim = model.primitives[k]
         marker = "s" if prim.kind == "static" else "o"
-        ax.scatter(*xy[k], s=700, marker=marker, color=_colour(k, k_n), edgecolor="k", zorder=3)
-        ax.text(*xy[k], str(k), ha="center", va="center", fontsize=9, zorder=4)
+        ax.scatter(*xy[k], s=size, marker=marker, color=_colour(k, k_n), edgecolor="k", zorder=3)
+        ax.text(*xy[k], str(k), ha="center", va="center", fontsize=font, zorder=4)
         x, y = xy[k]
-        ax.text(x * 1.18, y * 1.18, prim.name[:14], ha="center", va="center", fontsize=8)
+        r = 1.18 if prim.kind == "static" else 0.82  # moves labelled inside their ring
+        ax.text(x * r, y * r, prim.name[:14], ha="center", va="center", fontsize=font - 1)
     ax.set_xlim(-1.45, 1.45)
     ax.set_ylim(-1.45, 1.45)
     ax.set_aspect("equal")

@@ -53,7 +53,16 @@ class MixtureConfig:
         max_speed: upper clamp of the speed factor.
         init_std: radians of jitter around the initial angles.
         init_temperature: radians; softness of the initial choice of primitive and
-            phase by distance to the mean trajectories.
+            phase by distance to the mean trajectories (and of the entry phase).
+        entry_window: on entering a primitive, its phase is drawn among the points of
+            its first ``entry_window`` (fraction in ``[0, 1]``) by closeness to the
+            particle's pose; 0 always enters at phase 0 (the paper).
+        free_fraction: share in ``[0, 1]`` of particle-arms that, each frame, ignore
+            their primitive and take a random-walk step of ``free_std`` radians.
+        free_std: radians per frame of the free random walk.
+        resync_distance: radians; a particle-arm farther than this from its
+            primitive's mean at its phase is re-assigned the primitive and phase of a
+            near mean-trajectory point (sampled as at initialisation); 0 disables.
     """
 
     pull: float = 0.2
@@ -65,13 +74,20 @@ class MixtureConfig:
     max_speed: float = 4.0
     init_std: float = 0.02
     init_temperature: float = 0.15
+    entry_window: float = 0.0
+    free_fraction: float = 0.0
+    free_std: float = 0.05
+    resync_distance: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("pull", "dynamics_weight"):
+        for name in ("pull", "dynamics_weight", "entry_window", "free_fraction"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
-        for name in ("noise_scale", "min_noise_std", "speed_walk_std", "init_std"):
+        for name in (
+            "noise_scale", "min_noise_std", "speed_walk_std", "init_std", "free_std",
+            "resync_distance",
+        ):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise ConfigError(f"MixtureConfig.{name} must be >= 0 and finite, got {v}")
@@ -286,6 +302,25 @@ class MixtureDynamics:
         w2 = torch.randn(th.shape, generator=generator, dtype=th.dtype)
         noise = torch.einsum("...ij,...j->...i", _rows(self.B, k), w) * (n.sqrt() * c.noise_scale)
         pred = pred + noise + c.min_noise_std * w2
+        if c.free_fraction > 0:
+            # A few particle-arms per frame ignore the primitive and random-walk, so the
+            # cloud can follow motion the vocabulary does not explain.
+            u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
+            w3 = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+            free = (u < c.free_fraction).unsqueeze(-1)
+            pred = torch.where(free, th + c.free_std * w3, pred)
+        if c.resync_distance > 0:
+            # Particles far from their primitive's mean take the primitive and phase of
+            # the nearest mean-trajectory point instead of being dragged back.
+            far = (pred - m_new).norm(dim=-1) > c.resync_distance
+            if bool(far.any()):
+                k_far, ph_far = self._locate(pred[far], generator)
+                k = k.clone()
+                k[far] = k_far
+                ph_new = ph_new.clone()
+                ph_new[far] = ph_far
+                s = s.clone()
+                s[far] = self._draw_speed(k_far, generator)
         # Section 3.5: at a primitive's end the next is drawn from the transition row.
         ended = ph_new >= 1.0
         if bool(ended.any()):
@@ -294,6 +329,8 @@ class MixtureDynamics:
                 _rows(self.transitions, k_old), 1, generator=generator
             ).squeeze(-1)
             carry = (ph_new[ended] - 1.0) * self.duration[k_old] / self.duration[k_next]
+            if c.entry_window > 0:
+                carry = carry + self._entry_phase(pred[ended], k_next, generator)
             k = k.clone()
             k[ended] = k_next
             ph_new = ph_new.clone()
@@ -301,6 +338,44 @@ class MixtureDynamics:
             s = s.clone()
             s[ended] = self._draw_speed(k_next, generator)
         return MixtureState(pred, k, ph_new, s)
+
+    def _locate(
+        self, angles: torch.Tensor, generator: torch.Generator | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Primitive and phase sampled by closeness to the mean points, ``(N, J)`` -> ``(N,)``."""
+        c = self.config
+        k, lmax, j = self.means.shape
+        d2 = ((angles.reshape(-1, 1, 1, j) - self.means) ** 2).sum(-1)  # (N, K, L)
+        valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)
+        logits = -d2 / (2 * c.init_temperature**2) - self.lengths.to(d2.dtype).log().unsqueeze(1)
+        logits = logits.masked_fill(~valid, -math.inf).reshape(-1, k * lmax)
+        flat = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
+        prim = flat // lmax
+        last = (self.lengths[prim] - 1).to(angles.dtype)
+        phase = (flat % lmax).to(angles.dtype) / last.clamp_min(1.0)
+        return prim, phase.clamp(0.0, 1.0 - 1e-4)
+
+    def _entry_phase(
+        self, angles: torch.Tensor, primitive: torch.Tensor, generator: torch.Generator | None
+    ) -> torch.Tensor:
+        """Entry phase in ``[0, entry_window]`` matching the pose, ``(N, J)`` -> ``(N,)``.
+
+        Sampled with probability ``exp(-d^2 / (2 tau^2))`` over the first points of the
+        new primitive's mean, so a move entered from a pose slightly along it starts
+        there rather than being dragged back to its first frame.
+        """
+        c = self.config
+        lmax = self.means.shape[1]
+        last = (self.lengths[primitive] - 1).clamp_min(1).to(angles.dtype)  # (N,)
+        pos = torch.arange(lmax, dtype=angles.dtype)  # (L,)
+        ph = pos.unsqueeze(0) / last.unsqueeze(1)  # (N, L)
+        means = _rows(self.means, primitive)  # (N, L, J)
+        d2 = ((means - angles.unsqueeze(1)) ** 2).sum(-1)
+        ok = (ph <= c.entry_window) & (pos.unsqueeze(0) <= last.unsqueeze(1))
+        logits = (-d2 / (2 * c.init_temperature**2)).masked_fill(~ok, -math.inf)
+        pick = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
+        one_pose = self.lengths[primitive] <= 1
+        return torch.where(one_pose, torch.zeros_like(last), pick.to(angles.dtype) / last)
 
     def angles(self, state: MixtureState) -> torch.Tensor:
         """Joint angles :math:`(B, P, A, J)` of the particles."""

@@ -28,6 +28,8 @@ __all__ = [
     "gather_particles",
     "reweight",
     "condensation_step",
+    "gather_particles_per_arm",
+    "arm_factored_step",
 ]
 
 S = TypeVar("S", bound=tuple)  # a NamedTuple of tensors with leading dims (B, P)
@@ -174,3 +176,79 @@ def condensation_step(
     idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
     next_state = gather_particles(state, idx) if bool(resampled.any()) else state
     return StepResult(state, post, next_state, next_lw, evidence, ess, degenerate, resampled)
+
+
+def gather_particles_per_arm(state: S, indices: torch.Tensor) -> S:
+    """Select particles by ancestor index separately for each arm.
+
+    Args:
+        state: a NamedTuple of tensors, each with leading dims :math:`(B, P, A, ...)`.
+        indices: per-arm ancestor indices with shape :math:`(B, P, A)`.
+
+    Returns:
+        the state with ``field[b, i, a] = old_field[b, indices[b, i, a], a]``.
+    """
+    out = []
+    for t in state:
+        idx = indices.reshape(*indices.shape, *([1] * (t.dim() - 3))).expand_as(t)
+        out.append(torch.gather(t, 1, idx))
+    return type(state)(*out)
+
+
+def arm_factored_step(
+    state: S,
+    log_weights: torch.Tensor,
+    *,
+    log_likelihood: Callable[[S], torch.Tensor],
+    predict: Callable[[S], S] | None = None,
+    resampler: str | Resampler = "systematic",
+    ess_threshold: float = 0.5,
+    generator: torch.Generator | None = None,
+) -> StepResult:
+    """A CONDENSATION step with one weight per particle *and arm*.
+
+    When the likelihood factorises over the arms (``log p(z | x) = sum_a l_a(x_a)``)
+    and so do the dynamics, the two arms are independent filters that share the
+    frames: each arm is weighted by its own term and resampled on its own, so ``P``
+    particles per arm cover ``P^2`` joint poses instead of ``P``.
+
+    Args:
+        state: particles, a NamedTuple of tensors with leading dims :math:`(B, P, A)`.
+        log_weights: per-arm log-weights :math:`(B, P, A)`.
+        log_likelihood: scores a state, returning per-arm log values :math:`(B, P, A)`.
+        predict: the dynamics for one frame; ``None`` skips prediction.
+        resampler: resampling scheme name or function.
+        ess_threshold: resample an arm's particles when its ESS < ``ess_threshold * P``.
+        generator: source of randomness for resampling.
+
+    Returns:
+        the :class:`StepResult` with ``log_weights`` :math:`(B, P, A)`, ``ess``,
+        ``degenerate`` and ``resampled`` :math:`(B, A)`, ``log_evidence`` :math:`(B,)`
+        (summed over the arms).
+    """
+    if predict is not None:
+        state = predict(state)
+    ll = log_likelihood(state)
+    b, p, a = log_weights.shape
+    rows = log_weights.permute(0, 2, 1).reshape(b * a, p)
+    ll_rows = ll.permute(0, 2, 1).reshape(b * a, p)
+    post, evidence, degenerate = reweight(rows, ll_rows)
+    ess = torch.exp(-torch.logsumexp(2.0 * post, dim=-1))
+    idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
+    next_state = state
+    if bool(resampled.any()):
+        next_state = gather_particles_per_arm(state, idx.reshape(b, a, p).permute(0, 2, 1))
+
+    def back(x: torch.Tensor) -> torch.Tensor:
+        return x.reshape(b, a, p).permute(0, 2, 1)
+
+    return StepResult(
+        state,
+        back(post),
+        next_state,
+        back(next_lw),
+        evidence.reshape(b, a).sum(-1),
+        ess.reshape(b, a),
+        degenerate.reshape(b, a),
+        resampled.reshape(b, a),
+    )
