@@ -6,7 +6,8 @@ is >= 30x faster than a straightforward per-particle implementation (OpenCV draw
 each particle's limbs, a distance-transform edge score and ``calcHist`` block
 histograms with KL, one particle at a time), run here in the same process.
 
-Prints one JSON object. Timings are best-of-N wall-clock times; on a shared machine
+Also times ``prepare`` (the per-frame work: Canny, line segments, colour features) per
+frame, with each Canny implementation. Prints one JSON object. Timings are best-of-N wall-clock times; on a shared machine
 they are noisy (the JSON records the load average at the start and end).
 
 Usage::
@@ -185,6 +186,12 @@ def main() -> None:
         prepare[f"B={nb}"] = best_of(lambda nb=nb: lik.prepare(frames[:nb]), repeats)
         observations[nb] = lik.prepare(frames[:nb])
     out["prepare_s"] = prepare
+    out["prepare_ms_per_frame"] = {k: 1e3 * v / int(k[2:]) for k, v in prepare.items()}
+    # the per-frame work with each Canny implementation (the default is "opencv")
+    for detector in ("opencv", "kornia"):
+        other = ImageLikelihood(body, cam, ImageLikelihoodConfig(edge_detector=detector))
+        t_prep = best_of(lambda other=other: other.prepare(frames[:1]), repeats)
+        out[f"prepare_ms_per_frame_{detector}_B=1"] = 1e3 * t_prep
     out["segments_per_frame"] = observations[max(b_grid)].segments.mask.sum(-1).tolist()
 
     rows = []

@@ -149,8 +149,11 @@ def main() -> None:
             "n_sentences": n,
             "alphabet": a,
             "letters": sum(map(len, sents)),
-            "baseline": {"seconds": round(base_s, 4), "finished": base is not None,
-                         "description_length": None if base is None else round(base, 4)},
+            "baseline": {
+                "seconds": round(base_s, 4),
+                "finished": base is not None,
+                "description_length": None if base is None else round(base, 4),
+            },
             "mdl": [run_case(sents, s, limit) for s in (True, False)],
         }
         results.append(row)
@@ -167,9 +170,13 @@ def main() -> None:
                 "alphabet": a,
                 "letters": sum(map(len, sents)),
                 "grammar_words_description_length": grammar_dl,
-                "baseline": None if base_s is None else {
-                    "seconds": round(base_s, 4), "finished": base is not None,
-                    "description_length": None if base is None else round(base, 4)},
+                "baseline": None
+                if base_s is None
+                else {
+                    "seconds": round(base_s, 4),
+                    "finished": base is not None,
+                    "description_length": None if base is None else round(base, 4),
+                },
                 "mdl": [run_case(sents, s, limit) for s in (True, False)],
             }
             results.append(row)

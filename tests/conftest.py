@@ -6,6 +6,10 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
+
+# Small tensors dominate the suite: one thread avoids oversubscription on 2 cores.
+torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 

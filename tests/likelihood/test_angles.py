@@ -104,3 +104,15 @@ def test_filtering_missing_frames_beats_raw_observations(seed: int) -> None:
     assert err_all < 0.7 * raw, (err_all, raw)
     assert err_missing < raw, (err_missing, raw)  # filled-in frames are better than noise
     assert not res.degenerate.any()
+
+
+def test_per_arm_terms_sum_to_total() -> None:
+    lik = AngleLikelihood(0.2)
+    g = torch.Generator().manual_seed(0)
+    angles = torch.randn(2, 6, 2, 4, generator=g)
+    obs = torch.randn(2, 2, 4, generator=g)
+    obs[1, 0] = float("nan")
+    per = lik.log_likelihood_arms(angles, lik.prepare(obs))
+    assert per.shape == (2, 6, 2)
+    assert torch.allclose(per.sum(-1), lik.log_likelihood(angles, obs), atol=1e-4)
+    assert torch.equal(per[1, :, 0], torch.zeros(6))

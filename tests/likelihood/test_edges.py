@@ -69,3 +69,40 @@ def test_max_segments_longest_first():
     assert two.segments.shape[1] == 2
     top = all_seg.lengths[0].sort(descending=True).values[:2]
     torch.testing.assert_close(two.lengths[0], top)
+
+
+@pytest.mark.parametrize("detector", ["opencv", "kornia"])
+def test_both_detectors_find_rectangle_lines(detector):
+    box = (40, 30, 120, 90)
+    frame = rectangle_frame(box=box)[None]
+    edges = canny_edges(frame, detector=detector)
+    assert edges.shape == (1, 1, 120, 160)
+    assert set(edges.unique().tolist()) <= {0.0, 1.0}
+    seg = detect_segments(frame, min_length=15, detector=detector)
+    s = seg.segments[0][seg.mask[0]]
+    x1, y1, x2, y2 = box
+    horizontal = (s[:, 1] - s[:, 3]).abs() < 2
+    vertical = (s[:, 0] - s[:, 2]).abs() < 2
+    # each side of the box is found by a segment within 2 px of it
+    for y in (y1, y2):
+        assert bool((horizontal & ((s[:, 1] - y).abs() < 2)).any()), (detector, y)
+    for x in (x1, x2):
+        assert bool((vertical & ((s[:, 0] - x).abs() < 2)).any()), (detector, x)
+
+
+def test_detectors_agree():
+    frame = rectangle_frame(noise=0.02)[None]
+    a = canny_edges(frame, detector="opencv")
+    b = canny_edges(frame, detector="kornia")
+    # the same edge pixels up to a one-pixel shift
+    near_a = torch.nn.functional.max_pool2d(a, 3, 1, 1)
+    near_b = torch.nn.functional.max_pool2d(b, 3, 1, 1)
+    assert float((b * near_a).sum() / b.sum()) > 0.95
+    assert float((a * near_b).sum() / a.sum()) > 0.95
+
+
+def test_unknown_detector():
+    with pytest.raises(ConfigError, match="opencv, kornia"):
+        canny_edges(rectangle_frame()[None], detector="sobel")
+    with pytest.raises(ConfigError, match="opencv, kornia"):
+        detect_segments(rectangle_frame()[None], detector="sobel")

@@ -86,6 +86,8 @@ def test_exception(fitted):
         ImageLikelihoodConfig(spring_sigma=0.0)
     with pytest.raises(ConfigError):
         ImageLikelihoodConfig(canny_low=0.3, canny_high=0.2)
+    with pytest.raises(ConfigError, match="opencv, kornia"):
+        ImageLikelihoodConfig(edge_detector="sobel")
 
 
 def test_true_pose_scores_best(fitted, seed):
@@ -172,3 +174,18 @@ def test_chunks_agree_with_one_pass(fitted, seed):
         )
     with pytest.raises(ConfigError):
         ImageLikelihoodConfig(chunk_size=0)
+
+
+def test_edge_detectors_give_similar_likelihoods(fitted, seed):
+    lik, frame = fitted
+    other = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(edge_detector="kornia"))
+    other.reference_ = lik.reference_
+    obs, obs_k = lik.prepare(frame[None]), other.prepare(frame[None])
+    assert obs.edges.shape == obs_k.edges.shape
+    g = torch.Generator().manual_seed(seed)
+    angles = POSE + 0.3 * torch.randn(1, 64, 2, 4, generator=g)
+    a = lik.log_likelihood(angles, obs)[0]
+    b = other.log_likelihood(angles, obs_k)[0]
+    # the two Canny implementations rank the particles alike
+    rank_a, rank_b = a.argsort().argsort().float(), b.argsort().argsort().float()
+    assert float(torch.corrcoef(torch.stack([rank_a, rank_b]))[0, 1]) > 0.9

@@ -222,3 +222,26 @@ def test_constant_velocity() -> None:
         ConstantVelocityConfig(damping=1.5)
     with pytest.raises(ShapeError):
         noisy.initialize(torch.zeros(1, 3, 4), 4)
+
+
+def test_optional_moves_keep_state_valid(seed: int) -> None:
+    cfg = MixtureConfig(entry_window=0.3, free_fraction=0.2, resync_distance=0.3)
+    dyn = MixtureDynamics(ramp_model(speed_std=0.2), cfg)
+    g = torch.Generator().manual_seed(seed)
+    s = dyn.initialize(torch.zeros(2, 2, 4), 200, g)
+    for _ in range(30):
+        s = dyn.predict(s, g)
+    assert bool((s.phase >= 0).all() and (s.phase < 1).all())
+    assert torch.isfinite(s.angles).all()
+    # a particle far from its primitive is re-assigned to the nearest one ("far" at 5..6)
+    far = MixtureState(
+        torch.full((1, 1, 2, 4), 5.5),
+        torch.zeros(1, 1, 2, dtype=torch.long),
+        torch.zeros(1, 1, 2),
+        torch.ones(1, 1, 2),
+    )
+    quiet = MixtureDynamics(ramp_model(), MixtureConfig(resync_distance=0.5, min_noise_std=0.0))
+    out = quiet.predict(far, g)
+    assert out.primitive.tolist() == [[[3, 3]]]
+    with pytest.raises(ConfigError, match="free_fraction"):
+        MixtureConfig(free_fraction=1.5)

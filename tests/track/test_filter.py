@@ -7,7 +7,13 @@ from typing import NamedTuple
 import pytest
 import torch
 
-from torchballet.track.filter import condensation_step, gather_particles, reweight
+from torchballet.track.filter import (
+    arm_factored_step,
+    condensation_step,
+    gather_particles,
+    gather_particles_per_arm,
+    reweight,
+)
 
 
 @pytest.fixture(autouse=True)
@@ -120,3 +126,46 @@ def test_deterministic_by_seed() -> None:
 
     assert torch.equal(run(4), run(4))
     assert not torch.equal(run(4), run(5))
+
+
+class ArmToy(NamedTuple):
+    x: torch.Tensor  # (B, P, A, 1)
+    tag: torch.Tensor  # (B, P, A)
+
+
+def test_gather_particles_per_arm() -> None:
+    s = ArmToy(torch.arange(8.0).view(1, 4, 2, 1), torch.arange(8).view(1, 4, 2))
+    idx = torch.tensor([[[3, 0], [3, 0], [2, 1], [2, 1]]])
+    out = gather_particles_per_arm(s, idx)
+    assert out.tag[0, :, 0].tolist() == [6, 6, 4, 4]
+    assert out.tag[0, :, 1].tolist() == [1, 1, 3, 3]
+    assert torch.equal(out.x[..., 0], out.tag.float())
+
+
+def test_arm_factored_step_weights_arms_separately(seed: int) -> None:
+    g = torch.Generator().manual_seed(seed)
+    b, p = 2, 4000
+    # arm 0 sees y0, arm 1 sees y1: each arm's posterior mean is its own y / 2
+    y = torch.tensor([[1.0, -2.0], [0.0, 1.5]], dtype=torch.float64)  # (B, A)
+    s = ArmToy(torch.randn(b, p, 2, 1, generator=g, dtype=torch.float64), torch.zeros(b, p, 2))
+
+    def ll(st: ArmToy) -> torch.Tensor:
+        out = -0.5 * (st.x[..., 0] - y.unsqueeze(1)) ** 2
+        out[1, :, 1] = -math.inf  # video 1, arm 1: degenerate
+        return out
+
+    res = arm_factored_step(
+        s,
+        torch.zeros(b, p, 2, dtype=torch.float64),
+        log_likelihood=ll,
+        ess_threshold=0.5,
+        generator=g,
+    )
+    assert res.log_weights.shape == (b, p, 2)
+    assert res.ess.shape == res.degenerate.shape == res.resampled.shape == (b, 2)
+    assert res.degenerate.tolist() == [[False, False], [False, True]]
+    mean = (res.log_weights.exp() * res.state.x[..., 0]).sum(1)
+    assert torch.allclose(mean[0], y[0] / 2, atol=0.06)
+    assert torch.isclose(mean[1, 0], y[1, 0] / 2, atol=0.06)
+    assert not torch.isnan(res.next_log_weights).any()
+    assert torch.isfinite(res.log_evidence).all() and res.log_evidence.shape == (b,)

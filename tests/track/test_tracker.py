@@ -328,3 +328,19 @@ def test_track_command(tmp_path: Any) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text("[[1, 2, 3]]")
     assert args.func(parser.parse_args([*argv[:5], str(bad), *argv[6:], "--overwrite"])) == 2
+
+
+def test_factor_arms_modes_agree_in_quality(seed: int) -> None:
+    truth, _ = up_down_truth(40, offset=6)
+    obs = noisy(truth, 0.1, seed)
+    kw: dict[str, Any] = {"n_particles": 128, "seed": seed}
+    joint = Tracker(up_down_model(), AngleLikelihood(0.1), factor_arms=False, **kw).track(
+        obs, truth[0]
+    )
+    split = Tracker(up_down_model(), AngleLikelihood(0.1), factor_arms=True, **kw).track(
+        obs, truth[0]
+    )
+    assert rmse(split.angles[0], truth) < 0.08 and rmse(joint.angles[0], truth) < 0.1
+    assert rmse(split.angles[0], truth) <= rmse(joint.angles[0], truth) + 0.01
+    with pytest.raises(ConfigError, match="factor_arms"):
+        Tracker(up_down_model(), DeadFrames(set()), factor_arms=True).track(obs, truth[0])

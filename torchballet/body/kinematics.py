@@ -21,6 +21,7 @@ its mirrored angles and reflected by ``S = diag(-1, 1, 1)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -178,18 +179,48 @@ def forward_kinematics(angles: torch.Tensor, body: ArmBody | None = None) -> tor
     if not angles.is_floating_point():
         angles = angles.to(torch.float32)
     body = body or ArmBody()
-    dtype, device = angles.dtype, angles.device
-    k = body.chain_tensors(dtype, device)
+    c_h, v_h, g, v_f, base = _chain_constants(body, angles.dtype, angles.device)
+    # The chain applied to vectors, never building the 3x3 matrices per pose (same
+    # values as the matrix products in the module docstring):
+    #   R_h d_h = C_h M (C_h^T d_h),  R_f d_f = C_h M (C_h^T C_f) Rx(e) (C_f^T d_f).
+    cos, sin = torch.cos(angles), torch.sin(angles)  # (..., 2, 4)
+    c_x, c_y, c_z, c_e = cos.unsqueeze(-1).unbind(-2)  # each (..., 2, 1)
+    s_x, s_y, s_z, s_e = sin.unsqueeze(-1).unbind(-2)
+    f_x, f_y, f_z = v_f.unbind(-2)  # (2, 1) each: Rx(e) of the forearm rest direction
+    w = torch.cat([f_x.expand_as(c_e), f_y * c_e - f_z * s_e, f_y * s_e + f_z * c_e], -1)
+    w = (w.unsqueeze(-2) * g).sum(-1)  # (..., 2, 3)
+    x, y, z = torch.stack([v_h.expand_as(w), w], dim=-2).unbind(-1)  # (..., 2, 2 bones)
+    # M = Rz Ry Rx applied to both bone vectors at once.
+    y, z = y * c_x - z * s_x, y * s_x + z * c_x
+    x, z = x * c_y + z * s_y, z * c_y - x * s_y
+    x, y = x * c_z - y * s_z, x * s_z + y * c_z
+    rotated = torch.stack([x, y, z], dim=-1)  # (..., 2, 2 bones, 3)
+    # C_h, times the bone lengths and the mirror of arm 1 (folded into the constant).
+    bones = (rotated.unsqueeze(-2) * c_h).sum(-1)  # (..., 2, 2 bones, 3)
+    elbow = base + bones[..., 0, :]
+    wrist = elbow + bones[..., 1, :]
+    return torch.stack([base.expand_as(elbow), elbow, wrist], dim=-2)
+
+
+@functools.lru_cache(maxsize=32)
+def _chain_constants(
+    body: ArmBody, dtype: torch.dtype, device: torch.device
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Pose-independent chain tensors of :func:`forward_kinematics`, made once.
+
+    Returns ``C_h`` scaled per bone by its length and per arm by the mirror
+    ``(2, 2 bones, 3, 3)``, ``C_h^T d_h`` ``(2, 3)``, ``C_h^T C_f`` ``(2, 3, 3)``,
+    ``C_f^T d_f`` ``(2, 3, 1)`` and the mirrored shoulders ``(2, 3)``.
+    """
+    k = body.chain_tensors(torch.float64)
     c_h, c_f, d_h, d_f = k["C_h"], k["C_f"], k["d_h"], k["d_f"]
-    m = euler_xyz(angles[..., :3])  # (..., 2, 3, 3)
-    r_h = c_h @ m @ c_h.transpose(-1, -2)
-    r_f = r_h @ c_f @ rot_x(angles[..., 3]) @ c_f.transpose(-1, -2)
-    # Both arms in right-arm form: the shoulder at -x.
-    shoulder = body.shoulders(dtype, device)[0].expand(*angles.shape[:-1], 3)
-    elbow = shoulder + body.upper_arm_length * (r_h @ d_h.unsqueeze(-1)).squeeze(-1)
-    wrist = elbow + body.forearm_length * (r_f @ d_f.unsqueeze(-1)).squeeze(-1)
-    pts = torch.stack([shoulder, elbow, wrist], dim=-2)  # (..., 2, 3, 3)
-    # Arm 1 was computed in mirrored (right-arm) form: reflect it back.
-    sign = torch.ones(2, 1, 3, dtype=dtype, device=device)
-    sign[1, 0, 0] = -1.0
-    return pts * sign
+    v_h = (c_h.transpose(-1, -2) @ d_h.unsqueeze(-1)).squeeze(-1)
+    g = c_h.transpose(-1, -2) @ c_f
+    v_f = (c_f.transpose(-1, -2) @ d_f.unsqueeze(-1)).squeeze(-1).unsqueeze(-1)
+    sign = torch.tensor([[1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]], dtype=torch.float64)
+    lengths = torch.tensor([body.upper_arm_length, body.forearm_length], dtype=torch.float64)
+    c_scaled = c_h[:, None] * lengths[None, :, None, None] * sign[:, None, :, None]
+    shoulder = body.shoulders(torch.float64)[0] * sign  # both arms computed at -x
+    return tuple(  # type: ignore[return-value]
+        t.to(dtype=dtype, device=device) for t in (c_scaled, v_h, g, v_f, shoulder)
+    )

@@ -2,8 +2,13 @@
 
 from torchballet.learn.estimator import FitConfig, MotionModelEstimator, fit, fit_clips
 from torchballet.learn.model import MotionModel, Primitive
-from torchballet.learn.quantize import symbolize
-from torchballet.learn.vocabulary import mdl_vocabulary
+from torchballet.learn.quantize import SYMBOLS, FCMResult, Symbolization, fuzzy_cmeans, symbolize
+from torchballet.learn.vocabulary import (
+    Vocabulary,
+    description_length,
+    is_valid_vocabulary,
+    mdl_vocabulary,
+)
 
 __all__ = [
     "FitConfig",
@@ -14,4 +19,11 @@ __all__ = [
     "fit_clips",
     "mdl_vocabulary",
     "symbolize",
+    "SYMBOLS",
+    "FCMResult",
+    "Symbolization",
+    "fuzzy_cmeans",
+    "Vocabulary",
+    "description_length",
+    "is_valid_vocabulary",
 ]

@@ -26,7 +26,14 @@ Method, in three stages:
    * *minimum dwell*: a run shorter than ``min_dwell`` frames is absorbed into the
      neighbouring run whose symbol has the larger mean membership over the short
      run's frames (shortest run first, repeated until every run is long enough or
-     the sequence is a single run).
+     the sequence is a single run);
+   * *oscillation collapse*: consecutive runs alternating between two symbols
+     ``a b a b ...`` are merged into one run when every one of them is ambiguous,
+     i.e. over the run the mean membership of the partner symbol is at least
+     ``chatter_ratio`` times that of the run's own symbol (the pose never gets
+     near either centre).  A real back-and-forth move reaches the centres, so its
+     runs are not ambiguous and it keeps its letters.  The merged run takes the
+     symbol with the larger total membership.
 
 Letters: symbol ``i`` is ``SYMBOLS[i]`` with ``SYMBOLS = "a..zA..Z0..9"`` (62 at
 most).  Symbols are numbered by their first appearance in the sequences, so the
@@ -330,10 +337,54 @@ def labels_to_runs(labels: torch.Tensor) -> list[tuple[int, int, int]]:
     return runs
 
 
+def _coalesce(runs: list[list[int]]) -> list[list[int]]:
+    merged: list[list[int]] = []
+    for r in runs:
+        if merged and merged[-1][2] == r[2]:
+            merged[-1][1] = r[1]
+        else:
+            merged.append(list(r))
+    return merged
+
+
+def _collapse_oscillation(u: torch.Tensor, runs: list[list[int]], ratio: float) -> list[list[int]]:
+    """Merge chains of ambiguous runs alternating between two symbols."""
+    out: list[list[int]] = []
+    i = 0
+    n = len(runs)
+    while i < n:
+        if i + 1 < n:
+            a, b = runs[i][2], runs[i + 1][2]
+            j = i + 1
+            while j + 1 < n and runs[j + 1][2] == runs[j - 1][2]:
+                j += 1
+            # Longest prefix of the alternating chain [i, j] of ambiguous runs.
+            k = i
+            while k <= j:
+                s, e, own = runs[k]
+                other = b if own == a else a
+                if float(u[s:e, other].mean()) < ratio * float(u[s:e, own].mean()):
+                    break
+                k += 1
+            if k - i >= 2:
+                s, e = runs[i][0], runs[k - 1][1]
+                sym = a if float(u[s:e, a].sum()) >= float(u[s:e, b].sum()) else b
+                out.append([s, e, sym])
+                i = k
+                continue
+        out.append(list(runs[i]))
+        i += 1
+    return _coalesce(out)
+
+
 def smooth_labels(
-    memberships: torch.Tensor, *, margin: float = 0.1, min_dwell: int = 3
+    memberships: torch.Tensor,
+    *,
+    margin: float = 0.1,
+    min_dwell: int = 3,
+    chatter_ratio: float | None = 0.5,
 ) -> torch.Tensor:
-    """Anti-chatter labelling of one sequence: hysteresis, then minimum dwell.
+    """Anti-chatter labelling of one sequence: hysteresis, minimum dwell, collapse.
 
     Args:
         memberships: fuzzy memberships of the frames, shape :math:`(T, C)`.
@@ -341,6 +392,8 @@ def smooth_labels(
             ``u_tb > u_ta + margin``.
         min_dwell: runs shorter than this many frames are absorbed into the
             neighbour with the larger mean membership over the run.
+        chatter_ratio: ambiguity threshold of the oscillation collapse (module
+            docstring); ``None`` disables it.
 
     Returns:
         Labels, long tensor of shape :math:`(T,)`.
@@ -379,6 +432,8 @@ def smooth_labels(
             else:
                 merged.append(r)
         runs = merged
+    if chatter_ratio is not None:
+        runs = _collapse_oscillation(u, runs, chatter_ratio)
     out = torch.empty(T, dtype=torch.long)
     for s, e, sym in runs:
         out[s:e] = sym
@@ -421,6 +476,7 @@ def symbolize(
     n_symbols: int = 21,
     min_dwell: int = 3,
     margin: float = 0.1,
+    chatter_ratio: float | None = 0.5,
     m: float = 2.0,
     merge_distance: float | None = None,
     refine_iter: int = 20,
@@ -436,6 +492,8 @@ def symbolize(
         min_dwell: minimum run length in frames (see :func:`smooth_labels`); also
             the minimum length of a sequence.
         margin: hysteresis margin on the memberships.
+        chatter_ratio: ambiguity threshold of the oscillation collapse (``None``
+            disables it).
         m: fuzzifier.
         merge_distance: optional distance above which clusters are not merged (then
             more than ``n_symbols`` may remain, at most 62).
@@ -489,7 +547,10 @@ def symbolize(
     # Split memberships per sequence, label, then renumber symbols by first use.
     sizes = [s.shape[0] for s in seqs]
     u_parts = list(torch.split(u, sizes, dim=0))
-    raw = [smooth_labels(p, margin=margin, min_dwell=min_dwell) for p in u_parts]
+    raw = [
+        smooth_labels(p, margin=margin, min_dwell=min_dwell, chatter_ratio=chatter_ratio)
+        for p in u_parts
+    ]
     order: list[int] = []
     seen: set[int] = set()
     for lab in raw:

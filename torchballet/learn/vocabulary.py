@@ -43,17 +43,24 @@ to new words, which by concavity is at a vertex: all ``t`` uses on one new word,
 distinct letters of the remaining stretches that occur in no word of ``V`` (each
 needs a new word containing it), and by at least the shortest option at any
 stretch end.  A branch is cut when this bound reaches the best complete
-vocabulary found so far; the first one comes from a greedy dive, and the
-one-letter vocabulary (always valid) is the initial incumbent.
+vocabulary found so far (the one-letter vocabulary, always valid, is the first).
+A second bound (``_Search._dp_bound``) linearises the code length per use (a
+chord of ``-c log c`` and a tangent of ``M log M``) and minimises it over the
+parse of every stretch by dynamic programming.  Children are expanded first and
+visited in order of their lower bound.
 
 Screening
 ---------
 ``screening=True`` applies the paper's candidate screening: a new word must occur
-at least twice in the sentences (occurrences may overlap), unless it contains a
-letter that occurs only once in all sentences (such a letter is covered only by
-once-occurring substrings).  The one-letter vocabulary always survives, so a
-result always exists; but screening is a heuristic: it can miss the optimum (for
-example when a once-used long word pays for itself), which the tests measure.
+at least twice in the sentences (occurrences may overlap), unless it is *needed*:
+it covers a symbol occurrence that no repeated substring of two or more symbols
+covers.  Where nothing screened fits at a stretch end, the once-occurring words
+there are allowed too, so a result always exists.  Screening is a heuristic, not a
+safe pruning: on random tiny instances (alphabet 2-3, 1-4 sentences of length
+1-7) it misses the optimum in about 10-12 % of cases (``bf``-style measurement in
+the report), typically where a once-used long word pays for itself.  With
+``screening=False`` a short screened search (300 nodes) only supplies the first
+incumbent, which keeps the result exact.
 """
 
 from __future__ import annotations
@@ -239,10 +246,23 @@ class _Search:
         self.occ_total: dict[str, int] = dict(occ)
         self.allowed: set[str] | None = None
         if screening:
-            unique_letters = {a for a, c in text_counts.items() if c == 1}
-            self.allowed = {
-                w for w, c in occ.items() if c >= 2 or any(a in unique_letters for a in w)
-            }
+            # A symbol occurrence is "needed" when no repeated substring of two or
+            # more symbols covers it; once-occurring words covering it are kept.
+            allowed = {w for w, c in occ.items() if c >= 2}
+            for s in sentences:
+                n = len(s)
+                covered = [False] * n
+                for i in range(n):
+                    for j in range(i + 2, n + 1):
+                        if occ[s[i:j]] < 2:
+                            break
+                        for k in range(i, j):
+                            covered[k] = True
+                for i in range(n):
+                    for j in range(i + 1, n + 1):
+                        if not all(covered[i:j]):
+                            allowed.add(s[i:j])
+            self.allowed = allowed
         # Incumbent: the one-letter vocabulary is always valid.
         self.best_words: list[str] = sorted(text_counts)
         self.best_cost = description_length([list(s) for s in sentences])
@@ -545,7 +565,15 @@ def mdl_vocabulary(
         raise ConfigError(f"node_limit must be >= 1 or None, got {node_limit}")
     if time_limit is not None and not time_limit > 0:
         raise ConfigError(f"time_limit must be > 0 or None, got {time_limit}")
-    search = _Search(sents, screening, node_limit, time_limit=time_limit)
+    incumbent = None
+    nodes0 = 0
+    if not screening:
+        # Warm start: a short screened search gives a good incumbent (any valid
+        # vocabulary is an upper bound, so exactness is unaffected).
+        warm = _Search(sents, True, 300)
+        warm.run()
+        incumbent, nodes0 = warm.best_words, warm.nodes
+    search = _Search(sents, screening, node_limit, incumbent=incumbent, time_limit=time_limit)
     search.run()
     parses = []
     for s in sents:
@@ -563,6 +591,6 @@ def mdl_vocabulary(
         words=words,
         parses=parses,
         description_length=description_length(parses),
-        nodes=search.nodes,
+        nodes=search.nodes + nodes0,
         complete=search.exhausted,
     )

@@ -19,7 +19,7 @@ __all__ = ["AngleLikelihood", "angle_log_likelihood"]
 
 
 def angle_log_likelihood(
-    angles: torch.Tensor, observation: torch.Tensor, std: torch.Tensor
+    angles: torch.Tensor, observation: torch.Tensor, std: torch.Tensor, per_arm: bool = False
 ) -> torch.Tensor:
     """Gaussian log-likelihood of particle angles given observed angles, NaN = missing.
 
@@ -27,9 +27,10 @@ def angle_log_likelihood(
         angles: particle angles, radians, :math:`(B, P, A, J)`.
         observation: observed angles :math:`(B, A, J)`; NaN entries are missing.
         std: observation noise, radians, broadcastable to :math:`(A, J)`.
+        per_arm: return one value per arm, :math:`(B, P, A)`.
 
     Returns:
-        log-likelihoods :math:`(B, P)`; 0 where everything is missing.
+        log-likelihoods :math:`(B, P)` (or :math:`(B, P, A)`); 0 where all is missing.
 
     Example:
         >>> angle_log_likelihood(torch.zeros(2, 5, 2, 4), torch.zeros(2, 2, 4),
@@ -41,7 +42,8 @@ def angle_log_likelihood(
     std = std.to(angles.dtype)
     z = (angles - torch.where(seen, obs, torch.zeros_like(obs))) / std
     term = -0.5 * z * z - torch.log(std * math.sqrt(2 * math.pi))
-    return torch.where(seen, term, torch.zeros_like(term)).sum(dim=(-1, -2))
+    out = torch.where(seen, term, torch.zeros_like(term)).sum(dim=-1)
+    return out if per_arm else out.sum(dim=-1)
 
 
 class AngleLikelihood:
@@ -109,3 +111,16 @@ class AngleLikelihood:
                 f"observation has {observation.shape[0]} sequences but angles has {angles.shape[0]}"
             )
         return angle_log_likelihood(angles, observation, self.std)
+
+    def log_likelihood_arms(self, angles: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
+        """Per-arm log-likelihood (the arms' terms are independent).
+
+        Args:
+            angles: particle angles :math:`(B, P, A, J)`.
+            observation: from :meth:`prepare`, :math:`(B, A, J)`.
+
+        Returns:
+            log values :math:`(B, P, A)`; they sum to :meth:`log_likelihood`.
+        """
+        self.log_likelihood(angles[:, :1], observation)  # checks only
+        return angle_log_likelihood(angles, observation, self.std, per_arm=True)

@@ -236,23 +236,30 @@ def line_log_support(
         weight = torch.gather(weight, 1, order) * torch.gather(near, 1, order).to(dtype)
     ns = segments.shape[1]
     a, d, n, length = _line_frame(lines)  # (B, N, 2), ..., (B, N)
-    frame = torch.cat([n, d], dim=-1).reshape(nb, 2 * nl, 2)  # rows n_i, d_i
+    # rows n_i / sigma, d_i: the perpendicular distances come out in units of sigma.
+    frame = torch.cat([n * (1.0 / sigma), d], dim=-1).reshape(nb, 2 * nl, 2)
     offset = (frame * a.repeat_interleave(2, dim=1)).sum(-1)  # (B, 2N)
     # ends end-major, (x1, y1) of all segments then (x2, y2): the products below come
     # out as contiguous (B, N, S) planes.
     ends = segments.reshape(nb, ns, 2, 2).transpose(1, 2).reshape(nb, 2 * ns, 2)
     proj = torch.baddbmm(-offset.unsqueeze(-1), frame, ends.transpose(1, 2))  # (B, 2N, 2S)
     proj = proj.reshape(nb, nl, 2, 2, ns)
-    p1, p2 = proj[:, :, 0, 0], proj[:, :, 0, 1]  # perpendicular distances, (B, N, S)
-    t1, t2 = proj[:, :, 1, 0], proj[:, :, 1, 1]  # positions along the line
+    p1, p2 = proj[:, :, 0, 0], proj[:, :, 0, 1]  # perpendicular distances / sigma
+    t1, t2 = proj[:, :, 1, 0], proj[:, :, 1, 1]  # positions along the line, (B, N, S)
+    decay = torch.exp(-(p1.abs() + p2.abs()))  # exp(-F / sigma)
+    t_lo, t_hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
+    overlap = (torch.minimum(t_hi, length.unsqueeze(-1)) - t_lo.clamp(min=0.0)).clamp(min=0.0)
+    # cos^(2k) with cos = (t2 - t1) / |segment|: the 1/|segment|^(2k) and the segment
+    # weight are per segment, folded into one factor.
     seg_vec = segments[..., 2:] - segments[..., :2]
-    inv_len2 = (1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)).unsqueeze(1)  # (B, 1, S)
-    dt = t2 - t1
-    # cos^(2k) with cos = dt / |segment|, times the segment weight.
-    orient = (dt * dt * inv_len2).pow(orientation_power) * weight.unsqueeze(1)
-    lo_t = torch.minimum(t1, t2).clamp(min=0.0)
-    hi_t = torch.minimum(torch.maximum(t1, t2), length.unsqueeze(-1))
-    overlap = (hi_t - lo_t).clamp(min=0.0)
-    decay = torch.exp((p1.abs() + p2.abs()) * (-1.0 / sigma))
+    inv_len2 = 1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)  # (B, S)
+    per_segment = (weight * inv_len2.pow(orientation_power)).unsqueeze(1)  # (B, 1, S)
+    dt2 = (t_hi - t_lo).square()
+    if orientation_power == 1:
+        orient = dt2 * per_segment
+    elif orientation_power == 2:
+        orient = dt2.square() * per_segment
+    else:
+        orient = dt2.pow(orientation_power) * per_segment
     support = (overlap * orient * decay).sum(-1) / (length + 1.0)
     return torch.log(support + eps)

@@ -85,7 +85,11 @@ class MixtureConfig:
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
         for name in (
-            "noise_scale", "min_noise_std", "speed_walk_std", "init_std", "free_std",
+            "noise_scale",
+            "min_noise_std",
+            "speed_walk_std",
+            "init_std",
+            "free_std",
             "resync_distance",
         ):
             v = getattr(self, name)

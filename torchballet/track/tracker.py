@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import math
 import sys
-from collections.abc import Iterable, Iterator, Sized
+from collections.abc import Callable, Iterable, Iterator, Sized
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ from torchballet.track.dynamics import (
     MixtureConfig,
     MixtureDynamics,
 )
-from torchballet.track.filter import MeasurementModel, condensation_step
+from torchballet.track.filter import MeasurementModel, arm_factored_step, condensation_step
 from torchballet.track.resampling import get_resampler
 
 __all__ = ["Tracker", "TrackResult", "segments_from_probs"]
@@ -52,9 +52,11 @@ class TrackResult:
             :math:`(B, T, A, K)` (the paper's Fig. 6); ``None`` for constant velocity.
         segments: per video, per arm, runs ``(start, end, k)`` (end exclusive) of the
             most probable primitive; empty lists for constant velocity.
-        ess: effective sample size after weighting, :math:`(B, T)`.
+        ess: effective sample size after weighting, :math:`(B, T)` (the smaller of the
+            two arms' when they are weighted separately).
         log_evidence: ``log p(z_1..z_T)`` summed over non-degenerate frames, :math:`(B,)`.
-        degenerate: frames where every particle had likelihood 0, bool :math:`(B, T)`.
+        degenerate: frames where every particle (of an arm, when weighted separately)
+            had likelihood 0, bool :math:`(B, T)`.
     """
 
     angles: torch.Tensor
@@ -165,6 +167,12 @@ class Tracker:
         seed: seed of the tracker's own generator, reset at every :meth:`track` call.
         mixture_config: hyper-parameters of the mixture dynamics.
         cv_config: hyper-parameters of the constant-velocity dynamics.
+        factor_arms: weight and resample each arm's particles on its own (both the
+            dynamics and the likelihood factorise over the arms, so ``P`` particles
+            per arm cover ``P^2`` joint poses). ``None`` does so whenever the likelihood
+            gives per-arm scores (``log_likelihood_arms``, or per-limb ``terms`` as
+            :class:`~torchballet.likelihood.image.ImageLikelihood` has); ``False``
+            always weights whole particles.
 
     Example:
         >>> from torchballet.likelihood.angles import AngleLikelihood
@@ -189,6 +197,7 @@ class Tracker:
         seed: int = 0,
         mixture_config: MixtureConfig | None = None,
         cv_config: ConstantVelocityConfig | None = None,
+        factor_arms: bool | None = None,
     ) -> None:
         self.model = model
         self.likelihood = likelihood
@@ -200,6 +209,7 @@ class Tracker:
         self.seed = seed
         self.mixture_config = mixture_config
         self.cv_config = cv_config
+        self.factor_arms = factor_arms
 
     def _validate(self) -> None:
         if not (isinstance(self.n_particles, int) and self.n_particles >= 1):
@@ -227,6 +237,30 @@ class Tracker:
             p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()
         )
         return {"distortion": self.distortion} if takes else {}
+
+    def _arm_scorer(
+        self, kwargs: dict[str, Any]
+    ) -> Callable[[torch.Tensor, Any], torch.Tensor] | None:
+        """Per-arm log-likelihood ``(angles (B, P, A, J), obs) -> (B, P, A)``, if any."""
+        lik = self.likelihood
+        per_arm = getattr(lik, "log_likelihood_arms", None)
+        if callable(per_arm):
+            return lambda a, o: per_arm(a, o, **kwargs)
+        terms = getattr(lik, "terms", None)
+        if not callable(terms):
+            return None
+        from torchballet.likelihood.distortion import apply_distortion
+
+        distortion = self.distortion
+
+        def score(angles: torch.Tensor, obs: Any) -> torch.Tensor:
+            tm = terms(angles, obs, distortion=False)
+            per_limb = tm.edge_limbs + tm.texture_limbs  # (B, P, 4): R upper, R fore, L ...
+            if distortion:
+                per_limb = apply_distortion(per_limb, tm.length_ratio)
+            return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
+
+        return score
 
     def track(
         self,
@@ -275,6 +309,11 @@ class Tracker:
         p = self.n_particles
         gen = torch.Generator().manual_seed(int(self.seed))
         kwargs = self._likelihood_kwargs()
+        arm_score = self._arm_scorer(kwargs) if self.factor_arms is not False else None
+        if self.factor_arms and arm_score is None:
+            raise ConfigError(
+                "factor_arms=True needs a likelihood with log_likelihood_arms() or terms()"
+            )
         k = int(dyn.n_primitives)
 
         show = (
@@ -309,16 +348,19 @@ class Tracker:
                     # One appearance model serves all B videos: fitted on video 0.
                     fit(frame[0], init[0])
                 state = dyn.initialize(init, p, gen)
-                lw = torch.full((b, p), -math.log(p))
+                lw = torch.full((b, p, 2) if arm_score else (b, p), -math.log(p))
                 log_evidence = torch.zeros(b, dtype=torch.float64)
             elif b != init.shape[0]:
                 raise ShapeError(f"frame {t} has batch {b}, earlier frames had {init.shape[0]}")
             obs = lik.prepare(frame)
 
             def score(s: Any, obs: Any = obs) -> torch.Tensor:
+                if arm_score is not None:
+                    return arm_score(dyn.angles(s), obs)
                 return lik.log_likelihood(dyn.angles(s), obs, **kwargs)
 
-            res = condensation_step(
+            step = arm_factored_step if arm_score is not None else condensation_step
+            res = step(
                 state,
                 lw,
                 log_likelihood=score,
@@ -327,14 +369,18 @@ class Tracker:
                 ess_threshold=self.ess_threshold,
                 generator=gen,
             )
-            w = res.log_weights.exp().to(torch.float32)  # (B, P)
-            angles_out.append(torch.einsum("bp,bpaj->baj", w, dyn.angles(res.state).float()))
+            w = res.log_weights.exp().to(torch.float32)  # (B, P) or (B, P, A)
+            if w.dim() == 2:
+                w = w.unsqueeze(-1).expand(b, p, 2)
+            angles_out.append(torch.einsum("bpa,bpaj->baj", w, dyn.angles(res.state).float()))
             if isinstance(dyn, MixtureDynamics):
                 prim = dyn.primitive(res.state).transpose(1, 2)  # (B, A, P)
-                pr = torch.zeros(b, 2, k).scatter_add_(2, prim, w.unsqueeze(1).expand(b, 2, p))
+                pr = torch.zeros(b, 2, k).scatter_add_(2, prim, w.transpose(1, 2).contiguous())
                 probs_out.append(pr)
-            ess_out.append(res.ess.float())
-            degen_out.append(res.degenerate)
+            ess = res.ess.float()
+            ess_out.append(ess.amin(-1) if ess.dim() == 2 else ess)
+            degen = res.degenerate
+            degen_out.append(degen.any(-1) if degen.dim() == 2 else degen)
             log_evidence = log_evidence + res.log_evidence.double()
             state, lw = res.next_state, res.next_log_weights
             if bar is not None:

@@ -1,0 +1,241 @@
+from __future__ import annotations
+
+import itertools
+import math
+import random
+from collections import Counter
+
+import pytest
+
+from torchballet.errors import ConfigError, TorchballetError, ValueRangeError
+from torchballet.learn.vocabulary import (
+    Vocabulary,
+    description_length,
+    is_valid_vocabulary,
+    mdl_vocabulary,
+    parse_sentence,
+)
+
+# ---------------------------------------------------------------- independent references
+
+
+def dl_reference(vocabulary: set[str], parses: list[list[str]]) -> float:
+    """DL with an explicit vocabulary (unused words still cost their length)."""
+    counts = Counter(w for p in parses for w in p)
+    m = sum(counts.values())
+    code = -sum(c * math.log2(c / m) for c in counts.values())
+    return sum(len(w) for w in vocabulary) + code
+
+
+def substring_free(words: set[str]) -> bool:
+    return not any(a != b and a in b for a in words for b in words)
+
+
+def all_parses(s: str, words: set[str]) -> list[list[str]]:
+    if not s:
+        return [[]]
+    out = []
+    for w in words:
+        if s.startswith(w):
+            out += [[w, *rest] for rest in all_parses(s[len(w) :], words)]
+    return out
+
+
+def brute_vocabularies(sentences: list[str]) -> float:
+    """Every substring-free set of substrings, every parse of every sentence."""
+    subs = sorted(
+        {s[i:j] for s in sentences for i in range(len(s)) for j in range(i + 1, len(s) + 1)}
+    )
+    best = math.inf
+    for r in range(1, len(subs) + 1):
+        for vocab in itertools.combinations(subs, r):
+            v = set(vocab)
+            if not substring_free(v):
+                continue
+            per_sentence = [all_parses(s, v) for s in sentences]
+            if any(not p for p in per_sentence):
+                continue
+            for combo in itertools.product(*per_sentence):
+                best = min(best, dl_reference(v, list(combo)))
+    return best
+
+
+def brute_segmentations(sentences: list[str]) -> float:
+    """Every segmentation of every sentence whose set of words is substring-free."""
+    best = [math.inf]
+    parse: list[list[str]] = [[] for _ in sentences]
+
+    def rec(i: int, pos: int, used: Counter[str]) -> None:
+        if i == len(sentences):
+            best[0] = min(best[0], dl_reference(set(used), parse))
+            return
+        s = sentences[i]
+        if pos == len(s):
+            rec(i + 1, 0, used)
+            return
+        for j in range(pos + 1, len(s) + 1):
+            w = s[pos:j]
+            if w not in used and any(w in v or v in w for v in used):
+                continue
+            used[w] += 1
+            parse[i].append(w)
+            rec(i, j, used)
+            parse[i].pop()
+            used[w] -= 1
+            if used[w] == 0:
+                del used[w]
+
+    rec(0, 0, Counter())
+    return best[0]
+
+
+def random_instance(rng: random.Random, max_len: int = 7, max_sent: int = 4) -> list[str]:
+    alpha = "abc"[: rng.randint(2, 3)]
+    return [
+        "".join(rng.choice(alpha) for _ in range(rng.randint(1, max_len)))
+        for _ in range(rng.randint(1, max_sent))
+    ]
+
+
+def check_result(voc: Vocabulary, sentences: list[str]) -> None:
+    assert len(voc.parses) == len(sentences)
+    for p, s in zip(voc.parses, sentences):
+        assert "".join(p) == s
+    assert set(voc.words) == {w for p in voc.parses for w in p}
+    assert len(set(voc.words)) == len(voc.words)
+    assert is_valid_vocabulary(voc.words, sentences)
+    assert voc.description_length == pytest.approx(
+        dl_reference(set(voc.words), voc.parses), abs=1e-9
+    )
+
+
+# ---------------------------------------------------------------- smoke / cardinality
+
+
+def test_smoke():
+    voc = mdl_vocabulary(["abcabc", "abc", "xabc"], screening=False)
+    assert voc.words == ["abc", "x"]
+    assert voc.parses == [["abc", "abc"], ["abc"], ["x", "abc"]]
+    check_result(voc, ["abcabc", "abc", "xabc"])
+    assert voc.complete
+
+
+def test_description_length_formula():
+    # 2 distinct words of length 2 and 1; counts 3 and 1, M = 4.
+    parses = [["ab", "ab", "c"], ["ab"]]
+    want = 3 - (3 * math.log2(3 / 4) + 1 * math.log2(1 / 4))
+    assert description_length(parses) == pytest.approx(want, abs=1e-12)
+    assert description_length([["abc"]]) == 3.0
+
+
+def test_is_valid_vocabulary():
+    assert is_valid_vocabulary(["ab", "c"], ["abcab", "c"])
+    assert not is_valid_vocabulary(["ab", "abc"], ["abc"])  # substring
+    assert not is_valid_vocabulary(["ab"], ["abc"])  # does not parse
+    assert not is_valid_vocabulary(["ab", ""], ["ab"])  # empty word
+
+
+def test_parse_sentence_unique_and_missing():
+    assert parse_sentence("abcab", ["ab", "c"]) == ["ab", "c", "ab"]
+    assert parse_sentence("abd", ["ab", "c"]) is None
+
+
+# ---------------------------------------------------------------- exactness (feature)
+
+
+def test_exact_matches_every_vocabulary_and_parse(seed):
+    """The literal definition: all substring-free vocabularies x all parses (tiny instances)."""
+    rng = random.Random(1000 + seed)
+    done = 0
+    while done < 40:
+        sents = random_instance(rng, max_len=4, max_sent=3)
+        n_subs = len(
+            {s[i:j] for s in sents for i in range(len(s)) for j in range(i + 1, len(s) + 1)}
+        )
+        if n_subs > 13:
+            continue
+        voc = mdl_vocabulary(sents, screening=False)
+        assert voc.description_length == pytest.approx(brute_vocabularies(sents), abs=1e-9), sents
+        check_result(voc, sents)
+        done += 1
+
+
+def test_exact_matches_brute_force_over_segmentations(seed):
+    """200 random instances per seed: alphabet 2-3, 1-4 sentences of length 1-7."""
+    rng = random.Random(seed)
+    for _ in range(200):
+        sents = random_instance(rng)
+        voc = mdl_vocabulary(sents, screening=False)
+        assert voc.complete
+        assert voc.description_length == pytest.approx(brute_segmentations(sents), abs=1e-9), sents
+        check_result(voc, sents)
+
+
+def test_screening_is_valid_and_never_better_than_optimum(seed):
+    # Screening is a heuristic (it is not called safe): its result must be valid
+    # and can only be worse than the optimum.
+    rng = random.Random(500 + seed)
+    for _ in range(150):
+        sents = random_instance(rng)
+        exact = mdl_vocabulary(sents, screening=False)
+        screened = mdl_vocabulary(sents, screening=True)
+        check_result(screened, sents)
+        assert screened.description_length >= exact.description_length - 1e-9
+
+
+def test_screening_finds_optimum_on_repeated_words():
+    # Sentences built from repeated words: screening keeps the optimum.
+    words = ["ab", "cde", "fg"]
+    rng = random.Random(7)
+    sents = ["".join(rng.choice(words) for _ in range(rng.randint(3, 6))) for _ in range(4)]
+    exact = mdl_vocabulary(sents, screening=False)
+    screened = mdl_vocabulary(sents, screening=True)
+    assert screened.description_length == pytest.approx(exact.description_length, abs=1e-9)
+
+
+def test_recovers_grammar_words():
+    words = ["abc", "de", "fgh", "ib"]
+    rng = random.Random(3)
+    sents = ["".join(rng.choice(words) for _ in range(8)) for _ in range(6)]
+    assert is_valid_vocabulary(words, sents)
+    grammar = [parse_sentence(s, words) or [] for s in sents]
+    for screening in (True, False):
+        voc = mdl_vocabulary(sents, screening=screening)
+        check_result(voc, sents)
+        assert voc.description_length <= description_length(grammar) + 1e-9
+    assert sorted(mdl_vocabulary(sents, screening=False).words) == sorted(words)
+
+
+def test_limits_return_valid_incomplete_result():
+    rng = random.Random(11)
+    sents = ["".join(rng.choice("abcdef") for _ in range(30)) for _ in range(6)]
+    voc = mdl_vocabulary(sents, screening=False, node_limit=5)
+    assert not voc.complete
+    check_result(voc, sents)
+
+
+# ---------------------------------------------------------------- exceptions
+
+
+@pytest.mark.parametrize(
+    ("bad", "err"),
+    [
+        ([], ConfigError),
+        ("abc", ConfigError),
+        (["ab", ""], ValueRangeError),
+        (["ab", 3], ConfigError),
+        (None, ConfigError),
+    ],
+)
+def test_exception(bad, err):
+    with pytest.raises(err) as info:
+        mdl_vocabulary(bad)
+    assert isinstance(info.value, TorchballetError)
+    assert str(info.value)
+
+
+def test_exception_limits():
+    with pytest.raises(ConfigError):
+        mdl_vocabulary(["ab"], node_limit=0)
+    with pytest.raises(ConfigError):
+        mdl_vocabulary(["ab"], time_limit=0.0)
