@@ -7,8 +7,10 @@ each particle's limbs, a distance-transform edge score and ``calcHist`` block
 histograms with KL, one particle at a time), run here in the same process.
 
 Also times ``prepare`` (the per-frame work: Canny, line segments, colour features) per
-frame, with each Canny implementation. Prints one JSON object. Timings are best-of-N wall-clock times; on a shared machine
-they are noisy (the JSON records the load average at the start and end).
+frame, with each Canny implementation. Prints one JSON object. Timings are best-of-N
+wall-clock times; on a shared machine they are noisy (the JSON records the load average
+at the start and end). On an oversubscribed machine ``--threads 1`` is often faster:
+waiting OpenMP threads then lose whole scheduler slices.
 
 Usage::
 

@@ -34,7 +34,7 @@ import torch
 from torchballet.body import ArmBody, Camera, keypoints_2d
 from torchballet.learn.model import MotionModel
 from torchballet.likelihood.angles import AngleLikelihood
-from torchballet.track import Tracker
+from torchballet.track import ConstantVelocityConfig, MixtureConfig, Tracker
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = (
@@ -150,13 +150,25 @@ def eval_mocap(args: argparse.Namespace) -> dict[str, Any]:
             "frames": int(truth.shape[0]),
             "raw_rmse": round(raw, 4),
         }
-        for name in ("mixture", "constant_velocity"):
+        variants = {
+            "mixture": ("mixture", {}),
+            "constant_velocity": ("constant_velocity", {}),
+            # the same two with settings for fast mocap motion: resynchronised primitive
+            # labels, and 2.5x the constant-velocity noise
+            "mixture_resync": ("mixture", {"mixture_config": MixtureConfig(resync_distance=0.3)}),
+            "constant_velocity_wide": (
+                "constant_velocity",
+                {"cv_config": ConstantVelocityConfig(position_std=0.08, velocity_std=0.03)},
+            ),
+        }
+        for name, (dyn, extra) in variants.items():
             res = Tracker(
                 model,
                 AngleLikelihood(args.noise),
                 n_particles=args.particles,
-                dynamics=name,
+                dynamics=dyn,
                 seed=0,
+                **extra,
             ).track(obs, truth[0], progress=False)
             est = res.angles[0]
             row[f"{name}_rmse"] = round(float(((est - truth) ** 2).mean().sqrt()), 4)
@@ -206,26 +218,14 @@ def markdown(result: dict[str, Any]) -> str:
         acc = v["segmentation_frame_accuracy_frontal"]
         lines += ["", f"Segmentation frame accuracy (frontal, mixture): {acc}", ""]
     if "mocap" in result and "rows" in result["mocap"]:
-        head = [
-            "trial",
-            "frames",
-            "raw RMSE",
-            "mixture RMSE",
-            "const. velocity RMSE",
-            "mixture (missing frames)",
-            "CV (missing frames)",
-        ]
-        keys = [
-            "trial",
-            "frames",
-            "raw_rmse",
-            "mixture_rmse",
-            "constant_velocity_rmse",
-            "mixture_rmse_missing_frames",
-            "constant_velocity_rmse_missing_frames",
-        ]
+        names = ["mixture", "constant_velocity", "mixture_resync", "constant_velocity_wide"]
+        head = ["trial", "frames", "raw RMSE (seen frames)"] + [f"{n} RMSE" for n in names]
         lines += [_row(head), _row(["---"] * len(head))]
-        lines += [_row([r[k] for k in keys]) for r in result["mocap"]["rows"]]
+        for r in result["mocap"]["rows"]:
+            cells = [r["trial"], r["frames"], r["raw_rmse"]]
+            cells += [f"{r[n + '_rmse']} ({r[n + '_rmse_missing_frames']})" for n in names]
+            lines.append(_row(cells))
+        lines += ["", "RMSE in radians over all frames (in brackets: over the missing frames)."]
     return "\n".join(lines)
 
 

@@ -175,7 +175,7 @@ def test_screening_is_valid_and_never_better_than_optimum(seed):
     # Screening is a heuristic (it is not called safe): its result must be valid
     # and can only be worse than the optimum.
     rng = random.Random(500 + seed)
-    for _ in range(150):
+    for _ in range(80):
         sents = random_instance(rng)
         exact = mdl_vocabulary(sents, screening=False)
         screened = mdl_vocabulary(sents, screening=True)

@@ -87,3 +87,11 @@ def test_gradcheck():
     assert torch.autograd.gradcheck(
         lambda p: texture_log_likelihood(feats, p, ref, bins=2), (pts,)
     )
+
+
+def test_gradcheck_block_histograms_three_bins():
+    g = torch.Generator().manual_seed(1)
+    feats = colour_features(torch.rand(1, 3, 10, 14, dtype=torch.float64, generator=g))
+    pts = torch.rand(1, 2, 3, 4, 2, dtype=torch.float64, generator=g) * 8 + 1
+    pts.requires_grad_()
+    assert torch.autograd.gradcheck(lambda p: block_histograms(feats, p, bins=3), (pts,))

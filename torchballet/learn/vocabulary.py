@@ -37,13 +37,16 @@ Lower bound (admissible): with ``S = sum c log2 c`` the code length is
 ``f(c) = M log2 M - S``, which never decreases when a use is added
 (``(M+1)log(M+1) - M log M >= (c+1)log(c+1) - c log c`` since ``M >= c``) and is
 concave.  Each of the ``t`` remaining stretches starts with a use of a new word,
-so the final code length is at least the minimum of ``f`` over adding ``t`` uses
-to new words, which by concavity is at a vertex: all ``t`` uses on one new word,
-``(M+t)log2(M+t) - S - t log2 t``.  The lexicon grows by at least the number of
-distinct letters of the remaining stretches that occur in no word of ``V`` (each
-needs a new word containing it), and by at least the shortest option at any
-stretch end.  A branch is cut when this bound reaches the best complete
-vocabulary found so far (the one-letter vocabulary, always valid, is the first).
+and covering the stretches takes at least ``D >= t`` more uses (a greedy count
+of tokens that may not properly contain a ``V``-word occurrence), so the final
+code length is at least the minimum of ``f`` over adding ``D`` uses, ``t`` of
+them on new words; by concavity it is at a vertex: all ``D`` on one new word, or
+``t`` on a new word and ``D - t`` on the most used word of ``V``.  The lexicon
+grows by at least the number of distinct letters of the remaining stretches
+that occur in no word of ``V`` (each needs a new word containing it), and by at
+least the shortest option at any stretch end.  A branch is cut when this bound
+reaches the best complete vocabulary found so far (the one-letter vocabulary,
+always valid, is the first).
 A second bound (``_Search._dp_bound``) linearises the code length per use (a
 chord of ``-c log c`` and a tangent of ``M log M``) and minimises it over the
 parse of every stretch by dynamic programming.  Children are expanded first and
@@ -57,10 +60,10 @@ it covers a symbol occurrence that no repeated substring of two or more symbols
 covers.  Where nothing screened fits at a stretch end, the once-occurring words
 there are allowed too, so a result always exists.  Screening is a heuristic, not a
 safe pruning: on random tiny instances (alphabet 2-3, 1-4 sentences of length
-1-7) it misses the optimum in about 10-12 % of cases (``bf``-style measurement in
-the report), typically where a once-used long word pays for itself.  With
-``screening=False`` a short screened search (300 nodes) only supplies the first
-incumbent, which keeps the result exact.
+1-7) it missed the optimum in 175 of 1200 cases (15 %), typically where a
+once-used long word pays for itself.  With
+``screening=False`` a short screened search (at most 2000 nodes, or half the
+time limit) only supplies the first incumbent, which keeps the result exact.
 """
 
 from __future__ import annotations
@@ -83,6 +86,8 @@ __all__ = [
 ]
 
 _EPS = 1e-9
+_WARM_NODES = 2000  # node budget of the screened warm start of the exact search
+_DIVE_NODES = 500  # node budget of each limited-discrepancy dive
 
 
 @dataclass(frozen=True)
@@ -231,6 +236,7 @@ class _Search:
         self.deadline = None if time_limit is None else time.perf_counter() + time_limit
         self.stopped = False
         self.nodes = 0
+        self._pass_end: int | None = None
         self.exhausted = False
         text_counts: Counter[str] = Counter()
         for s in sentences:
@@ -280,11 +286,23 @@ class _Search:
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
         root = self._expand([], frozenset(), {}, 0, 0.0, 0, regions)
         if root is not None:
+            # Limited-discrepancy dives first (at most one detour from the best-
+            # bound child), for a good incumbent early; then the complete search.
+            for k in (0, 1):
+                self._pass_end = self.nodes + _DIVE_NODES
+                self._search(root, k)
+            self._pass_end = None
             self._search(root)
         self.exhausted = not self.stopped
 
-    def _search(self, node: _Node) -> None:
-        """Expand every child, then visit them best lower bound first."""
+    def _search(self, node: _Node, discrepancies: int | None = None) -> None:
+        """Expand every child, then visit them best lower bound first.
+
+        With ``discrepancies`` set, only the best child is followed, except for at
+        most that many detours to its siblings on the way down (a dive).
+        """
+        if self._pass_end is not None and self.nodes > self._pass_end:
+            return
         children = []
         for w in node.options:
             counts_w = dict(node.counts)
@@ -302,10 +320,17 @@ class _Search:
             if child is not None:
                 children.append(child)
         children.sort(key=lambda c: c.lower_bound)
-        for child in children:
+        for i, child in enumerate(children):
             if child.lower_bound >= self.best_cost - _EPS:
                 break
-            self._search(child)
+            if discrepancies is None:
+                self._search(child)
+            elif i == 0:
+                self._search(child, discrepancies)
+            elif discrepancies > 0:
+                self._search(child, discrepancies - 1)
+            else:
+                break
 
     def _expand(
         self,
@@ -565,15 +590,20 @@ def mdl_vocabulary(
         raise ConfigError(f"node_limit must be >= 1 or None, got {node_limit}")
     if time_limit is not None and not time_limit > 0:
         raise ConfigError(f"time_limit must be > 0 or None, got {time_limit}")
+    t_start = time.perf_counter()
     incumbent = None
     nodes0 = 0
     if not screening:
         # Warm start: a short screened search gives a good incumbent (any valid
         # vocabulary is an upper bound, so exactness is unaffected).
-        warm = _Search(sents, True, 300)
+        warm_time = None if time_limit is None else 0.5 * time_limit
+        warm = _Search(sents, True, _WARM_NODES, time_limit=warm_time)
         warm.run()
         incumbent, nodes0 = warm.best_words, warm.nodes
-    search = _Search(sents, screening, node_limit, incumbent=incumbent, time_limit=time_limit)
+    remaining = None
+    if time_limit is not None:
+        remaining = max(time_limit - (time.perf_counter() - t_start), 1e-3)
+    search = _Search(sents, screening, node_limit, incumbent=incumbent, time_limit=remaining)
     search.run()
     parses = []
     for s in sents:

@@ -246,9 +246,10 @@ def line_log_support(
     proj = proj.reshape(nb, nl, 2, 2, ns)
     p1, p2 = proj[:, :, 0, 0], proj[:, :, 0, 1]  # perpendicular distances / sigma
     t1, t2 = proj[:, :, 1, 0], proj[:, :, 1, 1]  # positions along the line, (B, N, S)
-    decay = torch.exp(-(p1.abs() + p2.abs()))  # exp(-F / sigma)
+    # exp(-F / sigma); in place on fresh intermediates that no backward needs.
+    decay = torch.exp((p1.abs() + p2.abs()).neg_())
     t_lo, t_hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
-    overlap = (torch.minimum(t_hi, length.unsqueeze(-1)) - t_lo.clamp(min=0.0)).clamp(min=0.0)
+    overlap = (torch.minimum(t_hi, length.unsqueeze(-1)) - t_lo.clamp(min=0.0)).clamp_(min=0.0)
     # cos^(2k) with cos = (t2 - t1) / |segment|: the 1/|segment|^(2k) and the segment
     # weight are per segment, folded into one factor.
     seg_vec = segments[..., 2:] - segments[..., :2]
@@ -261,5 +262,5 @@ def line_log_support(
         orient = dt2.square() * per_segment
     else:
         orient = dt2.pow(orientation_power) * per_segment
-    support = (overlap * orient * decay).sum(-1) / (length + 1.0)
-    return torch.log(support + eps)
+    support = (overlap.mul_(orient).mul_(decay)).sum(-1) / (length + 1.0)
+    return torch.log(support.add_(eps))

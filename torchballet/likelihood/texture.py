@@ -123,12 +123,23 @@ def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) 
     # Triangular kernel per channel, (B, C, bins, N); a sample's joint weight is the
     # product over channels (linear interpolation between the nearest bin centres).
     centres = torch.arange(bins, dtype=vals.dtype, device=vals.device).reshape(bins, 1)
-    u = (vals * bins - 0.5).clamp(0.0, bins - 1.0)
-    weight = (1.0 - (u - centres).abs()).clamp(min=0.0)
-    joint = weight[:, 0]  # (B, bins, N)
-    for c in range(1, nc):  # channel 0 is the most significant digit of the joint bin
-        joint = (joint.unsqueeze(2) * weight[:, c].unsqueeze(1)).reshape(nb, -1, ns * m)
-    return joint.reshape(nb, n_bins, ns, m).sum(2) * (1.0 / ns)
+    # In place where no backward needs the overwritten value: large fresh buffers are
+    # expensive to allocate (page faults), the arithmetic itself is cheap.
+    u = (vals * bins).sub_(0.5).clamp_(0.0, bins - 1.0)
+    weight = (u - centres).abs().neg_().add_(1.0).clamp_(min=0.0)
+    weight = weight.reshape(nb, nc, bins, ns, m)
+    # Joint weight over all channels but the last, (B, bins^(C-1), ns, m).
+    joint = weight[:, 0]
+    for c in range(1, nc - 1):  # channel 0 is the most significant digit of the joint bin
+        joint = (joint.unsqueeze(2) * weight[:, c].unsqueeze(1)).reshape(nb, -1, ns, m)
+    # The last channel's outer product is summed over the samples as it is made, so
+    # the (bins^C, ns, m) products are never stored at once (a loop over the few samples
+    # of a block, not over blocks).
+    last = weight[:, nc - 1]
+    hist = joint[:, :, None, 0] * last[:, None, :, 0]  # (B, bins^(C-1), bins, m)
+    for k in range(1, ns):
+        hist = hist.addcmul_(joint[:, :, None, k], last[:, None, :, k])
+    return hist.reshape(nb, n_bins, m).mul_(1.0 / ns)
 
 
 def kl_divergence(
@@ -198,7 +209,7 @@ def texture_log_likelihood(
     p = (ref + eps) / (ref.sum(-1, keepdim=True) + n_bins * eps)  # (B or 1, 4, nb, n_bins)
     neg_entropy = (p * p.log()).sum(-1).reshape(-1, 1, 4 * n_blocks)
     p_planes = p.reshape(-1, 4 * n_blocks, n_bins).transpose(1, 2).unsqueeze(2)
-    log_q = torch.log(obs + eps).reshape(nb, n_bins, npart, 4 * n_blocks)
+    log_q = torch.log(obs.add_(eps)).reshape(nb, n_bins, npart, 4 * n_blocks)
     cross = (log_q * p_planes).sum(1) - math.log(1.0 + n_bins * eps)  # (B, P, 4 * nb)
     kl = (neg_entropy - cross).clamp(min=0.0).reshape(nb, npart, 4, n_blocks)
     return -weight * kl.sum(-1)
