@@ -23,7 +23,10 @@ def test_help_lists_commands(capsys):
 
 def test_console_script_help():
     r = subprocess.run(
-        [sys.executable, "-m", "torchballet.cli", "--help"], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "torchballet.cli", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert r.returncode == 0
     assert "torchballet" in r.stdout

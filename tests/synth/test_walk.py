@@ -11,8 +11,19 @@ def _toy_model() -> MotionModel:
     j = 4
     up = torch.linspace(0, 1, 10).unsqueeze(1).repeat(1, j)
     prims = [
-        Primitive("ab", "dynamic", up, torch.eye(j), torch.zeros(j), 0.01 * torch.eye(j), 10.0, 1.0),
-        Primitive("ba", "dynamic", up.flip(0), torch.eye(j), torch.zeros(j), 0.01 * torch.eye(j), 10.0, 1.0),
+        Primitive(
+            "ab", "dynamic", up, torch.eye(j), torch.zeros(j), 0.01 * torch.eye(j), 10.0, 1.0
+        ),
+        Primitive(
+            "ba",
+            "dynamic",
+            up.flip(0),
+            torch.eye(j),
+            torch.zeros(j),
+            0.01 * torch.eye(j),
+            10.0,
+            1.0,
+        ),
     ]
     trans = torch.tensor([[0.0, 1.0], [1.0, 0.0]])
     return MotionModel(prims, trans, torch.tensor([1.0, 0.0]), fps=25.0)

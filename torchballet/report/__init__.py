@@ -1,0 +1,1 @@
+"""Figures, plots and the demo report (the only places besides the CLI that draw)."""

@@ -67,7 +67,9 @@ def _prepare_out(out: Path) -> None:
     (out / _MARKER).write_text("made by torchballet demo\n")
 
 
-def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoConfig | None = None) -> int:
+def run_demo(
+    out: str | Path = "torchballet-out", seed: int = 0, config: DemoConfig | None = None
+) -> int:
     """Run the demo, writing figures, videos, the model and ``report.md`` into ``out``.
 
     Returns:
@@ -121,11 +123,15 @@ def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoCon
     arm_px: dict[str, float] = {}
     for view, yaw in (("frontal", 0.0), ("45deg", math.pi / 4)):
         cam = Camera.fit_to_image(body, cfg.height, cfg.width, yaw=yaw)
-        frames = render_video(truth_angles, body, cam, height=cfg.height, width=cfg.width, seed=seed)
+        frames = render_video(
+            truth_angles, body, cam, height=cfg.height, width=cfg.width, seed=seed
+        )
         write_video(out / f"video_{view}.mp4", frames, cfg.fps, overwrite=True)
         truth_kp = keypoints_2d(truth_angles, body, cam)
-        arm_len = float((truth_kp[:, :, 1] - truth_kp[:, :, 0]).norm(dim=-1).mean()
-                        + (truth_kp[:, :, 2] - truth_kp[:, :, 1]).norm(dim=-1).mean())
+        arm_len = float(
+            (truth_kp[:, :, 1] - truth_kp[:, :, 0]).norm(dim=-1).mean()
+            + (truth_kp[:, :, 2] - truth_kp[:, :, 1]).norm(dim=-1).mean()
+        )
         arm_full = (body.upper_arm_length + body.forearm_length) * cam.scale
         arm_px[view] = arm_full
         for name, dyn, dist in (
@@ -134,24 +140,31 @@ def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoCon
             ("mixture_no_distortion", "mixture", False),
         ):
             lik = ImageLikelihood(body, cam)
-            tracker = Tracker(model, lik, n_particles=cfg.n_particles, dynamics=dyn, distortion=dist, seed=seed)
+            tracker = Tracker(
+                model, lik, n_particles=cfg.n_particles, dynamics=dyn, distortion=dist, seed=seed
+            )
             t0 = time.perf_counter()
             res = tracker.track(frames, truth_angles[0])
             dt = time.perf_counter() - t0
-            err = keypoint_errors(res.keypoints[0], truth_kp)
+            pred_kp = keypoints_2d(res.angles[0], body, cam)
+            err = keypoint_errors(pred_kp, truth_kp)
             curves[f"{view}/{name}"] = err
             lost = float((err > 0.15 * arm_full).float().mean())
-            rows.append({
-                "view": view,
-                "dynamics": name,
-                "mean_error_px": round(float(err.mean()), 2),
-                "mean_error_pct_arm": round(100 * float(err.mean()) / arm_full, 2),
-                "lost_frames_pct": round(100 * lost, 1),
-                "fps": round(n_frames / dt, 1),
-            })
-            print(f"[3/4] {view:8s} {name:22s} error {float(err.mean()):6.2f} px "
-                  f"({100 * float(err.mean()) / arm_full:5.2f}% arm), lost {100 * lost:5.1f}%, "
-                  f"{n_frames / dt:6.1f} frames/s")
+            rows.append(
+                {
+                    "view": view,
+                    "dynamics": name,
+                    "mean_error_px": round(float(err.mean()), 2),
+                    "mean_error_pct_arm": round(100 * float(err.mean()) / arm_full, 2),
+                    "lost_frames_pct": round(100 * lost, 1),
+                    "fps": round(n_frames / dt, 1),
+                }
+            )
+            print(
+                f"[3/4] {view:8s} {name:22s} error {float(err.mean()):6.2f} px "
+                f"({100 * float(err.mean()) / arm_full:5.2f}% arm), lost {100 * lost:5.1f}%, "
+                f"{n_frames / dt:6.1f} frames/s"
+            )
             if name == "mixture":
                 keys = [0, n_frames // 4, n_frames // 2, 3 * n_frames // 4, n_frames - 1]
                 ov = draw_overlay(frames[keys], res.angles[0, keys], body, cam)
@@ -163,6 +176,7 @@ def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoCon
                 fig.tight_layout()
                 fig.savefig(out / f"overlay_{view}.png", dpi=90)
                 plt.close(fig)
+                assert res.primitive_probs is not None  # mixture dynamics always set it
                 probs = res.primitive_probs[0, :, 0]  # (T, K) right arm
                 fig, ax = plt.subplots(figsize=(9, 3))
                 ax.imshow(probs.T.numpy(), aspect="auto", origin="lower", cmap="viridis")
@@ -196,11 +210,26 @@ def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoCon
         f"Seed {seed}; {len(clips)} synthetic training clips at {cfg.fps:g} fps; "
         f"test videos of {n_frames} frames, {cfg.n_particles} particles.",
         "",
-        "## Standard poses", "", "![poses](poses.png)", "",
-        "## Learned model", "", "```", model.summary(), "```", "",
-        "![vocabulary](vocabulary.png)", "", "![segmentation](train_segmentation.png)", "",
-        "Ground truth of the same clip:", "", "![truth](train_clip_truth.png)", "",
-        "## Tracking", "",
+        "## Standard poses",
+        "",
+        "![poses](poses.png)",
+        "",
+        "## Learned model",
+        "",
+        "```",
+        model.summary(),
+        "```",
+        "",
+        "![vocabulary](vocabulary.png)",
+        "",
+        "![segmentation](train_segmentation.png)",
+        "",
+        "Ground truth of the same clip:",
+        "",
+        "![truth](train_clip_truth.png)",
+        "",
+        "## Tracking",
+        "",
         "| view | dynamics | mean error (px) | error (% arm) | lost frames (%) | frames/s |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
@@ -211,14 +240,24 @@ def run_demo(out: str | Path = "torchballet-out", seed: int = 0, config: DemoCon
         )
     lines += ["", "![errors](errors.png)", ""]
     for view in ("frontal", "45deg"):
-        lines += [f"### {view}", "", f"![overlay](overlay_{view}.png)", "",
-                  f"![probs](primitive_probs_{view}.png)", ""]
+        lines += [
+            f"### {view}",
+            "",
+            f"![overlay](overlay_{view}.png)",
+            "",
+            f"![probs](primitive_probs_{view}.png)",
+            "",
+        ]
     (out / "report.md").write_text("\n".join(lines))
     print("[4/4] report written to", out / "report.md")
     print()
-    print(f"{'view':8s} {'dynamics':22s} {'err px':>7s} {'err %arm':>8s} {'lost %':>7s} {'fps':>6s}")
+    print(
+        f"{'view':8s} {'dynamics':22s} {'err px':>7s} {'err %arm':>8s} {'lost %':>7s} {'fps':>6s}"
+    )
     for r in rows:
-        print(f"{r['view']:8s} {r['dynamics']:22s} {r['mean_error_px']:7.2f} "
-              f"{r['mean_error_pct_arm']:8.2f} {r['lost_frames_pct']:7.1f} {r['fps']:6.1f}")
+        print(
+            f"{r['view']:8s} {r['dynamics']:22s} {r['mean_error_px']:7.2f} "
+            f"{r['mean_error_pct_arm']:8.2f} {r['lost_frames_pct']:7.1f} {r['fps']:6.1f}"
+        )
     print(f"total time {time.perf_counter() - t_start:.1f} s")
     return 0

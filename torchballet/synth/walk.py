@@ -90,4 +90,6 @@ def synthesize_video(
     gen = torch.Generator().manual_seed(seed)
     angles = random_walk(model, n_frames, generator=gen, coupled=coupled)
     frames = render_video(angles, body, camera, height=height, width=width, seed=seed)
-    return SynthesizedVideo(frames=frames, angles=angles, keypoints=keypoints_2d(angles, body, camera))
+    return SynthesizedVideo(
+        frames=frames, angles=angles, keypoints=keypoints_2d(angles, body, camera)
+    )

@@ -10,9 +10,11 @@ from torchballet.track.dynamics import (
 )
 from torchballet.track.filter import (
     MeasurementModel,
+    arm_factored_step,
     StepResult,
     condensation_step,
     gather_particles,
+    gather_particles_per_arm,
     reweight,
 )
 from torchballet.track.resampling import (
@@ -40,6 +42,8 @@ __all__ = [
     "MeasurementModel",
     "StepResult",
     "condensation_step",
+    "arm_factored_step",
+    "gather_particles_per_arm",
     "gather_particles",
     "reweight",
     "RESAMPLERS",
