@@ -214,31 +214,94 @@ def line_log_support(
     check_shape(lines, (None, None, 2, 2), "lines")
     check_shape(segments, (lines.shape[0], None, 4), "segments")
     check_shape(weight, (lines.shape[0], segments.shape[1]), "weight")
-    nb, nl = lines.shape[:2]
+    return grouped_log_support(
+        lines[:, None], segments, weight, sigma=sigma, orientation_power=orientation_power,
+        eps=eps, prune_sigmas=prune_sigmas,
+    )[:, 0]
+
+
+def grouped_log_support(
+    lines: torch.Tensor,
+    segments: torch.Tensor,
+    weight: torch.Tensor,
+    *,
+    sigma: float = 3.0,
+    orientation_power: int = 2,
+    eps: float = 1e-2,
+    prune_sigmas: float | None = 8.0,
+) -> torch.Tensor:
+    """:func:`line_log_support` of ``G`` groups of lines, each pruned on its own.
+
+    The per-line frames and the pruning masks of all groups come from one pass; only
+    the pair arithmetic runs per group (a short loop, e.g. over the four limbs), each
+    on the segments near its own group, so no group is padded to another's count.
+    Inputs are not checked (see :func:`line_log_support`).
+
+    Args:
+        lines: model lines with shape :math:`(B, G, N, 2, 2)`.
+        segments: ``(x1, y1, x2, y2)`` with shape :math:`(B, S, 4)`.
+        weight: per-segment weights with shape :math:`(B, S)`.
+        sigma: spring decay length, pixels.
+        orientation_power: ``k`` in ``cos^(2k)``.
+        eps: support floor.
+        prune_sigmas: pruning distance in units of ``sigma``; ``None`` keeps all.
+
+    Returns:
+        log support with shape :math:`(B, G, N)`.
+    """
+    nb, ng, nl = lines.shape[:3]
     dtype = lines.dtype
     segments = segments.to(dtype)
     weight = weight.to(dtype)
+    a, d, n, length = _line_frame(lines)  # (B, G, N, 2), ..., (B, G, N)
+    # rows n_i / sigma, d_i: the perpendicular distances come out in units of sigma.
+    frame = torch.cat([n * (1.0 / sigma), d], dim=-1).reshape(nb, ng, 2 * nl, 2)
+    offset = (frame * a.repeat_interleave(2, dim=2)).sum(-1)  # (B, G, 2N)
+    # cos^(2k) with cos = (t2 - t1) / |segment|: the 1/|segment|^(2k) and the segment
+    # weight are per segment, folded into one factor.
+    seg_vec = segments[..., 2:] - segments[..., :2]
+    inv_len2 = 1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)  # (B, S)
+    per_segment = weight * inv_len2.pow(orientation_power)  # (B, S)
+    near: torch.Tensor | None = None
     if prune_sigmas is not None:
         margin = prune_sigmas * sigma
         with torch.no_grad():
-            pts = lines.detach().reshape(nb, -1, 2)
-            lo = pts.amin(dim=1) - margin  # (B, 2)
-            hi = pts.amax(dim=1) + margin
-            s_lo = torch.minimum(segments[..., :2], segments[..., 2:])
-            s_hi = torch.maximum(segments[..., :2], segments[..., 2:])
-            near = ((s_hi >= lo[:, None]) & (s_lo <= hi[:, None])).all(-1) & (weight > 0)
-            n_keep = int(near.sum(-1).max())
-        if n_keep == 0:
-            # No segment near any line: the floor, still attached to the graph.
-            return lines.sum(dim=(-1, -2)) * 0.0 + math.log(eps)
-        order = torch.argsort((~near).to(torch.int8), dim=1, stable=True)[:, :n_keep]
-        segments = torch.gather(segments, 1, order[..., None].expand(-1, -1, 4))
-        weight = torch.gather(weight, 1, order) * torch.gather(near, 1, order).to(dtype)
-    ns = segments.shape[1]
-    a, d, n, length = _line_frame(lines)  # (B, N, 2), ..., (B, N)
-    # rows n_i / sigma, d_i: the perpendicular distances come out in units of sigma.
-    frame = torch.cat([n * (1.0 / sigma), d], dim=-1).reshape(nb, 2 * nl, 2)
-    offset = (frame * a.repeat_interleave(2, dim=1)).sum(-1)  # (B, 2N)
+            pts = lines.detach().reshape(nb, ng, -1, 2)
+            lo = (pts.amin(dim=2) - margin).unsqueeze(2)  # (B, G, 1, 2)
+            hi = (pts.amax(dim=2) + margin).unsqueeze(2)
+            s_lo = torch.minimum(segments[..., :2], segments[..., 2:]).unsqueeze(1)
+            s_hi = torch.maximum(segments[..., :2], segments[..., 2:]).unsqueeze(1)
+            near = ((s_hi >= lo) & (s_lo <= hi)).all(-1) & (weight > 0).unsqueeze(1)
+            counts = near.sum(-1).amax(0).tolist()  # (G,) most kept over the videos
+            order = torch.argsort((~near).to(torch.int8), dim=2, stable=True)
+    out = []
+    for g in range(ng):  # a few groups (limbs); the particles stay batched
+        seg_g, factor_g = segments, per_segment
+        if near is not None:
+            if counts[g] == 0:
+                # No segment near any line: the floor, still attached to the graph.
+                out.append(lines[:, g].sum(dim=(-1, -2)) * 0.0 + math.log(eps))
+                continue
+            idx = order[:, g, : counts[g]]
+            seg_g = torch.gather(segments, 1, idx[..., None].expand(-1, -1, 4))
+            factor_g = torch.gather(per_segment, 1, idx) * torch.gather(near[:, g], 1, idx)
+        out.append(
+            _log_support(frame[:, g], offset[:, g], length[:, g], seg_g, factor_g, eps)
+        )
+    return torch.stack(out, dim=1)
+
+
+def _log_support(
+    frame: torch.Tensor,
+    offset: torch.Tensor,
+    length: torch.Tensor,
+    segments: torch.Tensor,
+    per_segment: torch.Tensor,
+    eps: float,
+) -> torch.Tensor:
+    """``log(eps + support)`` from line frames ``(B, 2N, 2)``, offsets ``(B, 2N)``,
+    lengths ``(B, N)``, segments ``(B, S, 4)`` and per-segment factors ``(B, S)``."""
+    nb, nl, ns = length.shape[0], length.shape[1], segments.shape[1]
     # ends end-major, (x1, y1) of all segments then (x2, y2): the products below come
     # out as contiguous (B, N, S) planes.
     ends = segments.reshape(nb, ns, 2, 2).transpose(1, 2).reshape(nb, 2 * ns, 2)
@@ -250,17 +313,7 @@ def line_log_support(
     decay = torch.exp((p1.abs() + p2.abs()).neg_())
     t_lo, t_hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
     overlap = (torch.minimum(t_hi, length.unsqueeze(-1)) - t_lo.clamp(min=0.0)).clamp_(min=0.0)
-    # cos^(2k) with cos = (t2 - t1) / |segment|: the 1/|segment|^(2k) and the segment
-    # weight are per segment, folded into one factor.
-    seg_vec = segments[..., 2:] - segments[..., :2]
-    inv_len2 = 1.0 / ((seg_vec * seg_vec).sum(-1) + _EPS_LEN2)  # (B, S)
-    per_segment = (weight * inv_len2.pow(orientation_power)).unsqueeze(1)  # (B, 1, S)
     dt2 = (t_hi - t_lo).square()
-    if orientation_power == 1:
-        orient = dt2 * per_segment
-    elif orientation_power == 2:
-        orient = dt2.square() * per_segment
-    else:
-        orient = dt2.pow(orientation_power) * per_segment
+    orient = dt2.square() if _POWER[0] == 2 else dt2
     support = (overlap.mul_(orient).mul_(decay)).sum(-1) / (length + 1.0)
     return torch.log(support.add_(eps))

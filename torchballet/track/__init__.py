@@ -10,8 +10,8 @@ from torchballet.track.dynamics import (
 )
 from torchballet.track.filter import (
     MeasurementModel,
-    arm_factored_step,
     StepResult,
+    arm_factored_step,
     condensation_step,
     gather_particles,
     gather_particles_per_arm,
