@@ -206,6 +206,12 @@ def _check_sentences(sentences: object) -> list[str]:
 _LOG2E = math.log2(math.e)
 
 
+# Per stretch for the DP bound: its length, the V-word occurrences ending at each
+# offset as (start offset, cost), and the admissible new pieces ending at each
+# offset as (start offset, cost); costs exclude the per-use constant log2(m0 e).
+_StretchDP = tuple[int, dict[int, list[tuple[int, float]]], list[list[tuple[int, float]]]]
+
+
 class _Node(NamedTuple):
     """A search node after propagation: what is parsed, and where to branch."""
 
@@ -250,6 +256,19 @@ class _Search:
                 for j in range(i + 1, n + 1):
                     occ[s[i:j]] += 1
         self.occ_total: dict[str, int] = dict(occ)
+        # Integer ids of all distinct substrings, and per sentence the table
+        # sub_ids[sid][j][i - j - 1] = id of s[j:i] (the DP bound works on ids).
+        self.word_id: dict[str, int] = {w: k for k, w in enumerate(occ)}
+        self.id_len: list[int] = [len(w) for w in occ]
+        self.sub_ids: list[list[list[int]]] = [
+            [[self.word_id[s[j:i]] for i in range(j + 1, len(s) + 1)] for j in range(len(s))]
+            for s in sentences
+        ]
+        # log2 table for occurrence counts (at most the number of letters).
+        n_max = max(len(s) for s in sentences) + 1
+        self._log2: list[float] = [0.0] + [
+            math.log2(u) for u in range(1, 2 * n_max * len(sentences) + 2)
+        ]
         self.allowed: set[str] | None = None
         if screening:
             # A symbol occurrence is "needed" when no repeated substring of two or
@@ -460,8 +479,13 @@ class _Search:
         # Bound 2 holds for every tangent point m0: try the incumbent's number of
         # uses, then the number of uses of the bound's own parse.
         m0 = float(max(self.best_m, 1))
+        upper = dict(counts)
+        for occ in occs:
+            for _, _, v in occ:
+                upper[v] += 1
+        vals = self._dp_values(sub_v, stretches, occs, upper)
         for _ in range(3):
-            value, n_uses = self._dp_bound(m0, sub_v, counts, lex, stretches, occs)
+            value, n_uses = self._dp_bound(m0, counts, upper, lex, vals)
             lower = max(lower, value)
             if value >= bound:
                 return None
@@ -483,64 +507,42 @@ class _Search:
     def _dp_bound(
         self,
         m0: float,
-        sub_v: frozenset[str],
         counts: dict[str, int],
+        upper: dict[str, int],
         lex: int,
-        stretches: list[tuple[int, int, int]],
-        occs: list[list[tuple[int, int, str]]],
+        vals: list[_StretchDP],
     ) -> tuple[float, int]:
         """Bound 2: per-use linear lower bound on the code length, then a DP.
 
-        With ``U_w >= c_w`` (uses are non-overlapping occurrences) the chord of
-        ``-c log c`` on ``[0, U_w]`` gives ``-c_w log c_w >= -c_w log U_w``, and the
-        tangent of the convex ``M log M`` at any ``m0 > 0`` gives
+        With ``U_w >= c_w`` (uses are occurrences) the chord of ``-c log c`` on
+        ``[0, U_w]`` gives ``-c_w log c_w >= -c_w log U_w``, and the tangent of the
+        convex ``M log M`` at any ``m0 > 0`` gives
         ``M log M >= M (log m0 + log e) - m0 log e``.  So the code length is at
         least ``sum_uses log2(m0 e / U_w) - m0 log2 e`` and a new word's length is
         at least ``sum_uses |w| / U_w``: a cost per use, minimised over the parse of
         every stretch by dynamic programming (new pieces may not contain a
-        V-word occurrence nor be a substring of a V word).
+        V-word occurrence nor be a substring of a V word).  A new word is used
+        only inside the remaining stretches, so its ``U_w`` counts the admissible
+        occurrences there (overlapping), not in the whole text.
         """
-        sents = self.sentences
-        occ_total = self.occ_total
         lm = math.log2(m0) + _LOG2E
-        upper = dict(counts)
-        for occ in occs:
-            for _, _, v in occ:
-                upper[v] += 1
         total = lex - m0 * _LOG2E
-        n_uses = 0
         for v, c in counts.items():
             if c:
                 total += c * (lm - math.log2(upper[v]))
-        for (sid, lo, hi), occ in zip(stretches, occs):
-            s = sents[sid]
-            n = hi - lo
-            # ends_v[i]: V-word occurrences ending at lo + i, as (start offset, cost).
-            ends_v: dict[int, list[tuple[int, float]]] = {}
-            # a_max[i]: the largest start of a V occurrence ending at or before lo+i.
-            a_max = [-1] * (n + 1)
-            for a, b, v in occ:
-                ends_v.setdefault(b - lo, []).append((a - lo, lm - math.log2(upper[v])))
-                if a - lo > a_max[b - lo]:
-                    a_max[b - lo] = a - lo
-            for i in range(1, n + 1):
-                if a_max[i - 1] > a_max[i]:
-                    a_max[i] = a_max[i - 1]
+        n_uses = 0
+        for n, ends_v, allowed_rows in vals:
             dp = [0.0] + [math.inf] * n
             uses = [0] * (n + 1)
             for i in range(1, n + 1):
                 best = math.inf
                 arg = 0
                 for j, cv in ends_v.get(i, ()):
-                    val = dp[j] + cv
+                    val = dp[j] + cv + lm
                     if val < best:
                         best, arg = val, j
-                for j in range(i - 1, a_max[i], -1):
-                    w = s[lo + j : lo + i]
-                    if w in sub_v:
-                        continue
-                    u = occ_total[w]
-                    val = dp[j] + len(w) / u + lm - math.log2(u)
+                for j, base in allowed_rows[i]:
+                    val = dp[j] + base + lm
                     if val < best:
                         best, arg = val, j
                 dp[i] = best
@@ -548,6 +550,63 @@ class _Search:
             total += dp[n]
             n_uses += uses[n]
         return total, n_uses
+
+    def _dp_values(
+        self,
+        sub_v: frozenset[str],
+        stretches: list[tuple[int, int, int]],
+        occs: list[list[tuple[int, int, str]]],
+        upper: dict[str, int],
+    ) -> list[_StretchDP]:
+        """Per stretch: length, V-occurrence edges and admissible new pieces with costs.
+
+        Costs exclude the per-use constant ``log2(m0 e)``; computed once per node
+        and reused for every ``m0``.
+        """
+        word_id = self.word_id
+        banned = {word_id[w] for w in sub_v}
+        id_len = self.id_len
+        log2 = self._log2
+        # Pass 1: admissible pieces per stretch (no V occurrence inside, not a
+        # substring of a V word) and their occurrence counts over all stretches.
+        u_new: Counter[int] = Counter()
+        pieces_all: list[
+            tuple[int, int, list[tuple[int, int, int]], list[tuple[int, int, str]]]
+        ] = []
+        for (sid, lo, hi), occ in zip(stretches, occs):
+            n = hi - lo
+            rows = self.sub_ids[sid]
+            # e_min[j]: the smallest end of a V occurrence starting at or after lo+j.
+            e_min = [n + 1] * (n + 1)
+            for a, b, _ in occ:
+                if b - lo < e_min[a - lo]:
+                    e_min[a - lo] = b - lo
+            for j in range(n - 1, -1, -1):
+                if e_min[j + 1] < e_min[j]:
+                    e_min[j] = e_min[j + 1]
+            pieces: list[tuple[int, int, int]] = []
+            for j in range(n):
+                row = rows[lo + j]
+                # piece [j, i) may not contain an occurrence: i < e_min[j], i <= n
+                i_max = min(e_min[j] - 1, n)
+                for i in range(j + 1, i_max + 1):
+                    wid = row[i - j - 1]
+                    if wid in banned:
+                        continue
+                    pieces.append((j, i, wid))
+                    u_new[wid] += 1
+            pieces_all.append((n, lo, pieces, occ))
+        out = []
+        for n, lo, pieces, occ in pieces_all:
+            ends_v: dict[int, list[tuple[int, float]]] = {}
+            for a, b, v in occ:
+                ends_v.setdefault(b - lo, []).append((a - lo, -log2[upper[v]]))
+            allowed_rows: list[list[tuple[int, float]]] = [[] for _ in range(n + 1)]
+            for j, i, wid in pieces:
+                u = u_new[wid]
+                allowed_rows[i].append((j, id_len[wid] / u - log2[u]))
+            out.append((n, ends_v, allowed_rows))
+        return out
 
 
 def mdl_vocabulary(

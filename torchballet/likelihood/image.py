@@ -28,7 +28,7 @@ from torchballet.likelihood.edges import (
     edge_maps,
     segments_from_edges,
 )
-from torchballet.likelihood.springs import explained_by_lines, line_log_support
+from torchballet.likelihood.springs import explained_by_lines, grouped_log_support
 from torchballet.likelihood.texture import (
     block_histograms,
     colour_features,
@@ -349,20 +349,15 @@ class ImageLikelihood:
         assert self.reference_ is not None
         nb, npart = angles.shape[:2]
         proj = self.project(angles)
-        seg = obs.segments.segments
-        edge_limbs = []
-        # A loop over the four limbs (measured faster than folding them into the batch:
-        # each limb is pruned to the few segments near its own particle cloud, and a
-        # batch would pad every limb to the most segments kept by any).
-        for limb in range(4):
-            lines = proj.boundaries[:, :, limb].reshape(nb, 2 * npart, 2, 2)
-            logs = line_log_support(
-                lines, seg, obs.segment_weight,
-                sigma=c.spring_sigma, orientation_power=c.orientation_power,
-                eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
-            )  # (B, 2P)
-            edge_limbs.append(logs.reshape(nb, npart, 2).sum(-1))
-        edge = torch.stack(edge_limbs, dim=-1)
+        # The four limbs as groups: line frames and pruning masks in one pass, the pair
+        # arithmetic per limb, each on the few segments near its own particle cloud.
+        lines = proj.boundaries.transpose(1, 2).reshape(nb, 4, 2 * npart, 2, 2)
+        logs = grouped_log_support(
+            lines, obs.segments.segments, obs.segment_weight,
+            sigma=c.spring_sigma, orientation_power=c.orientation_power,
+            eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
+        )  # (B, 4, 2P)
+        edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
         if c.edge_weight != 1.0:
             edge = c.edge_weight * edge
         texture = texture_log_likelihood(

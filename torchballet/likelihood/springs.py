@@ -40,6 +40,7 @@ __all__ = [
     "spring_force",
     "spring_support",
     "line_log_support",
+    "grouped_log_support",
     "explained_by_lines",
 ]
 
@@ -286,7 +287,10 @@ def grouped_log_support(
             seg_g = torch.gather(segments, 1, idx[..., None].expand(-1, -1, 4))
             factor_g = torch.gather(per_segment, 1, idx) * torch.gather(near[:, g], 1, idx)
         out.append(
-            _log_support(frame[:, g], offset[:, g], length[:, g], seg_g, factor_g, eps)
+            _log_support(
+                frame[:, g], offset[:, g], length[:, g], seg_g, factor_g,
+                orientation_power, eps,
+            )
         )
     return torch.stack(out, dim=1)
 
@@ -297,10 +301,14 @@ def _log_support(
     length: torch.Tensor,
     segments: torch.Tensor,
     per_segment: torch.Tensor,
+    orientation_power: int,
     eps: float,
 ) -> torch.Tensor:
-    """``log(eps + support)`` from line frames ``(B, 2N, 2)``, offsets ``(B, 2N)``,
-    lengths ``(B, N)``, segments ``(B, S, 4)`` and per-segment factors ``(B, S)``."""
+    """``log(eps + support)`` of lines against segments, pairs ``(B, N, S)``.
+
+    From line frames ``(B, 2N, 2)``, offsets ``(B, 2N)``, lengths ``(B, N)``, segments
+    ``(B, S, 4)`` and per-segment factors ``w / |segment|^(2k)``, ``(B, S)``.
+    """
     nb, nl, ns = length.shape[0], length.shape[1], segments.shape[1]
     # ends end-major, (x1, y1) of all segments then (x2, y2): the products below come
     # out as contiguous (B, N, S) planes.
@@ -314,6 +322,11 @@ def _log_support(
     t_lo, t_hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
     overlap = (torch.minimum(t_hi, length.unsqueeze(-1)) - t_lo.clamp(min=0.0)).clamp_(min=0.0)
     dt2 = (t_hi - t_lo).square()
-    orient = dt2.square() if _POWER[0] == 2 else dt2
+    if orientation_power == 1:
+        orient = dt2 * per_segment.unsqueeze(1)
+    elif orientation_power == 2:
+        orient = dt2.square() * per_segment.unsqueeze(1)
+    else:
+        orient = dt2.pow(orientation_power) * per_segment.unsqueeze(1)
     support = (overlap.mul_(orient).mul_(decay)).sum(-1) / (length + 1.0)
     return torch.log(support.add_(eps))
