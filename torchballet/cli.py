@@ -15,7 +15,7 @@ __all__ = ["main", "build_parser"]
 def _run_demo(args: argparse.Namespace) -> int:
     from torchballet.report.demo import DemoConfig, run_demo
 
-    cfg = DemoConfig(n_frames=args.frames, n_particles=args.particles)
+    cfg = DemoConfig(n_frames=args.frames, n_particles=args.particles, threads=args.threads)
     return run_demo(out=args.out, seed=args.seed, config=cfg)
 
 
@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--frames", type=int, default=300, help="frames per test video")
     demo.add_argument("--particles", type=int, default=512, help="particles per video")
+    demo.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     demo.set_defaults(func=_run_demo)
     return parser
 

@@ -28,7 +28,12 @@ def _one_thread() -> Iterator[None]:
 
 
 QUIET = MixtureConfig(
-    noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0, init_std=0.0, pull=0.5
+    noise_scale=0.0,
+    min_noise_std=0.0,
+    speed_walk_std=0.0,
+    init_std=0.0,
+    pull=0.5,
+    jump_fraction=0.0,
 )
 
 
@@ -129,7 +134,8 @@ def test_transition_frequencies_follow_the_matrix(seed: int) -> None:
 def test_static_primitive_holds_pose_for_its_duration(seed: int) -> None:
     trans = [[0.0, 1, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [0, 0, 0, 1.0]]
     dyn = MixtureDynamics(
-        ramp_model(trans), MixtureConfig(noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0)
+        ramp_model(trans),
+        MixtureConfig(noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0, jump_fraction=0.0),
     )
     g = torch.Generator().manual_seed(seed)
     n = 300
@@ -151,7 +157,9 @@ def test_static_primitive_holds_pose_for_its_duration(seed: int) -> None:
 
 
 def test_speed_walk_stays_positive(seed: int) -> None:
-    dyn = MixtureDynamics(ramp_model(speed_std=0.5), MixtureConfig(speed_walk_std=1.0))
+    dyn = MixtureDynamics(
+        ramp_model(speed_std=0.5), MixtureConfig(speed_walk_std=1.0, jump_fraction=0.0)
+    )
     g = torch.Generator().manual_seed(seed)
     s = dyn.initialize(torch.zeros(2, 2, 4), 100, g)
     for _ in range(10):
@@ -240,8 +248,37 @@ def test_optional_moves_keep_state_valid(seed: int) -> None:
         torch.zeros(1, 1, 2),
         torch.ones(1, 1, 2),
     )
-    quiet = MixtureDynamics(ramp_model(), MixtureConfig(resync_distance=0.5, min_noise_std=0.0))
+    quiet = MixtureDynamics(
+        ramp_model(), MixtureConfig(resync_distance=0.5, min_noise_std=0.0, jump_fraction=0.0)
+    )
     out = quiet.predict(far, g)
     assert out.primitive.tolist() == [[[3, 3]]]
     with pytest.raises(ConfigError, match="free_fraction"):
         MixtureConfig(free_fraction=1.5)
+
+
+def test_jump_recovery_draws_uniform_model_states(seed: int) -> None:
+    # jump_fraction=1: every particle-arm lands on a uniformly drawn primitive and
+    # phase, at that primitive's mean pose.
+    cfg = MixtureConfig(jump_fraction=1.0, init_std=0.0, noise_scale=0.0, min_noise_std=0.0)
+    dyn = MixtureDynamics(ramp_model(), cfg)
+    n = 4000
+    s = MixtureState(
+        torch.full((1, n, 2, 4), 9.0),
+        torch.zeros(1, n, 2, dtype=torch.long),
+        torch.zeros(1, n, 2),
+        torch.ones(1, n, 2),
+    )
+    s = dyn.predict(s, torch.Generator().manual_seed(seed))
+    counts = torch.bincount(s.primitive.flatten(), minlength=4).float() / (2 * n)
+    assert torch.allclose(counts, torch.full((4,), 0.25), atol=0.03)
+    assert float(s.angles.max()) <= 6.0 + 1e-5  # nobody kept the far-off pose 9
+    # jump_fraction=0 (the paper): nobody jumps.
+    quiet = MixtureDynamics(ramp_model(), QUIET)
+    s0 = MixtureState(
+        torch.zeros(1, n, 2, 4),
+        torch.zeros(1, n, 2, dtype=torch.long),
+        torch.zeros(1, n, 2),
+        torch.ones(1, n, 2),
+    )
+    assert bool((quiet.predict(s0, torch.Generator().manual_seed(seed)).primitive == 0).all())

@@ -88,6 +88,8 @@ __all__ = [
 _EPS = 1e-9
 _WARM_NODES = 2000  # node budget of the screened warm start of the exact search
 _DIVE_NODES = 500  # node budget of each limited-discrepancy dive
+_GREEDY_NODES = 200  # node budget of the greedy descent before a screened search
+_SPLIT_USES = 3  # exact search: split on a DP piece used at least this often
 
 
 @dataclass(frozen=True)
@@ -209,7 +211,7 @@ _LOG2E = math.log2(math.e)
 # Per stretch for the DP bound: its length, the V-word occurrences ending at each
 # offset as (start offset, cost), and the admissible new pieces ending at each
 # offset as (start offset, cost); costs exclude the per-use constant log2(m0 e).
-_StretchDP = tuple[int, dict[int, list[tuple[int, float]]], list[list[tuple[int, float]]]]
+_StretchDP = tuple[int, dict[int, list[tuple[int, float]]], list[list[tuple[int, float, int]]]]
 
 
 class _Node(NamedTuple):
@@ -224,6 +226,8 @@ class _Node(NamedTuple):
     stretches: list[tuple[int, int, int]]
     options: list[str]
     lower_bound: float
+    forbidden: frozenset[str]
+    split_word: str | None
 
 
 class _Search:
@@ -236,12 +240,15 @@ class _Search:
         node_limit: int | None,
         incumbent: list[str] | None = None,
         time_limit: float | None = None,
+        split_uses: int | None = None,
     ) -> None:
         self.sentences = sentences
+        self.split_uses = split_uses
         self.node_limit = node_limit
         self.deadline = None if time_limit is None else time.perf_counter() + time_limit
         self.stopped = False
         self.nodes = 0
+        self.leaves = 0
         self._pass_end: int | None = None
         self.exhausted = False
         text_counts: Counter[str] = Counter()
@@ -260,6 +267,7 @@ class _Search:
         # sub_ids[sid][j][i - j - 1] = id of s[j:i] (the DP bound works on ids).
         self.word_id: dict[str, int] = {w: k for k, w in enumerate(occ)}
         self.id_len: list[int] = [len(w) for w in occ]
+        self.id_word: list[str] = list(occ)
         self.sub_ids: list[list[list[int]]] = [
             [[self.word_id[s[j:i]] for i in range(j + 1, len(s) + 1)] for j in range(len(s))]
             for s in sentences
@@ -303,27 +311,35 @@ class _Search:
 
     def run(self) -> None:
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
-        root = self._expand([], frozenset(), {}, 0, 0.0, 0, regions)
+        root = self._expand([], frozenset(), {}, 0, 0.0, 0, regions, frozenset())
         if root is not None:
             # Limited-discrepancy dives first (at most one detour from the best-
             # bound child), for a good incumbent early; then the complete search.
-            for k in (0, 1):
+            for k in (0, 1) if self.split_uses is None else ():
                 self._pass_end = self.nodes + _DIVE_NODES
                 self._search(root, k)
             self._pass_end = None
             self._search(root)
         self.exhausted = not self.stopped
 
-    def _search(self, node: _Node, discrepancies: int | None = None) -> None:
-        """Expand every child, then visit them best lower bound first.
+    def greedy(self, node_budget: int) -> None:
+        """Greedy descent: the first option (best compression) at every node.
 
-        With ``discrepancies`` set, only the best child is followed, except for at
-        most that many detours to its siblings on the way down (a dive).
+        Backtracks to the next option only where a choice leads nowhere; stops at
+        the first complete vocabulary or after ``node_budget`` nodes.
         """
-        if self._pass_end is not None and self.nodes > self._pass_end:
-            return
-        children = []
-        for w in node.options:
+        regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
+        end = self.nodes + node_budget
+        root = self._expand([], frozenset(), {}, 0, 0.0, 0, regions, frozenset())
+        leaves = self.leaves
+        # Depth-first, options in order; (node, index of the next option to try).
+        stack: list[tuple[_Node, int]] = [] if root is None else [(root, 0)]
+        while stack and self.leaves == leaves and self.nodes < end and not self.stopped:
+            node, k = stack.pop()
+            if k >= len(node.options):
+                continue
+            stack.append((node, k + 1))
+            w = node.options[k]
             counts_w = dict(node.counts)
             counts_w[w] = 0
             subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
@@ -335,6 +351,50 @@ class _Search:
                 node.S,
                 node.lex + len(w),
                 node.stretches,
+                node.forbidden,
+            )
+            if child is not None:
+                stack.append((child, 0))
+
+    def _search(self, node: _Node, discrepancies: int | None = None) -> None:
+        """Expand every child, then visit them best lower bound first.
+
+        With ``discrepancies`` set, only the best child is followed, except for at
+        most that many detours to its siblings on the way down (a dive).
+        """
+        if self._pass_end is not None and self.nodes > self._pass_end:
+            return
+        children = []
+        split = node.split_word
+        # Either a binary split on a word the DP bound uses a lot (in V / never in
+        # V), or one child per option at the stretch end with the fewest options.
+        # Both partition the vocabularies below the node.
+        for w in node.options if split is None else [split]:
+            counts_w = dict(node.counts)
+            counts_w[w] = 0
+            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
+            child = self._expand(
+                [*node.V, w],
+                node.sub_v | subs,
+                counts_w,
+                node.M,
+                node.S,
+                node.lex + len(w),
+                node.stretches,
+                node.forbidden,
+            )
+            if child is not None:
+                children.append(child)
+        if split is not None:
+            child = self._expand(
+                node.V,
+                node.sub_v,
+                node.counts,
+                node.M,
+                node.S,
+                node.lex,
+                node.stretches,
+                node.forbidden | {split},
             )
             if child is not None:
                 children.append(child)
@@ -360,6 +420,7 @@ class _Search:
         S: float,
         lex: int,
         regions: list[tuple[int, int, int]],
+        forbidden: frozenset[str],
     ) -> _Node | None:
         """Propagate forced words, then bound; ``None`` for leaves and cut nodes."""
         self.nodes += 1
@@ -401,6 +462,7 @@ class _Search:
             if lo < hi:
                 stretches.append((sid, lo, hi))
         if not stretches:
+            self.leaves += 1
             cost = lex + _xlog2x(M) - S
             if cost < self.best_cost - _EPS:
                 self.best_cost = cost
@@ -437,7 +499,7 @@ class _Search:
                 spare = []
                 for ln in range(1, n_max + 1):
                     w = s[lo : lo + ln] if left else s[hi - ln : hi]
-                    if w in sub_v:
+                    if w in sub_v or w in forbidden:
                         continue
                     if allowed is not None and w not in allowed:
                         spare.append(w)
@@ -483,9 +545,10 @@ class _Search:
         for occ in occs:
             for _, _, v in occ:
                 upper[v] += 1
-        vals = self._dp_values(sub_v, stretches, occs, upper)
+        vals = self._dp_values(sub_v | forbidden, stretches, occs, upper)
+        piece_uses: Counter[int] = Counter()
         for _ in range(3):
-            value, n_uses = self._dp_bound(m0, counts, upper, lex, vals)
+            value, n_uses = self._dp_bound(m0, counts, upper, lex, vals, piece_uses)
             lower = max(lower, value)
             if value >= bound:
                 return None
@@ -502,7 +565,12 @@ class _Search:
             return (-(n_occ - 1) * len(w), -len(w))
 
         opts = sorted(best_opts, key=gain)
-        return _Node(V, sub_v, counts, M, S, lex, stretches, opts, lower)
+        split_word = None
+        if len(opts) > 1 and piece_uses:
+            wid, n_used = max(piece_uses.items(), key=lambda kv: (kv[1], self.id_len[kv[0]]))
+            if self.split_uses is not None and n_used >= self.split_uses:
+                split_word = self.id_word[wid]
+        return _Node(V, sub_v, counts, M, S, lex, stretches, opts, lower, forbidden, split_word)
 
     def _dp_bound(
         self,
@@ -511,6 +579,7 @@ class _Search:
         upper: dict[str, int],
         lex: int,
         vals: list[_StretchDP],
+        piece_uses: Counter[int],
     ) -> tuple[float, int]:
         """Bound 2: per-use linear lower bound on the code length, then a DP.
 
@@ -523,7 +592,8 @@ class _Search:
         every stretch by dynamic programming (new pieces may not contain a
         V-word occurrence nor be a substring of a V word).  A new word is used
         only inside the remaining stretches, so its ``U_w`` counts the admissible
-        occurrences there (overlapping), not in the whole text.
+        occurrences there (overlapping), not in the whole text.  ``piece_uses``
+        is filled with the number of uses of each new piece in the DP's parse.
         """
         lm = math.log2(m0) + _LOG2E
         total = lex - m0 * _LOG2E
@@ -531,24 +601,33 @@ class _Search:
             if c:
                 total += c * (lm - math.log2(upper[v]))
         n_uses = 0
+        piece_uses.clear()
         for n, ends_v, allowed_rows in vals:
             dp = [0.0] + [math.inf] * n
-            uses = [0] * (n + 1)
+            back = [0] * (n + 1)
+            back_id = [-1] * (n + 1)
             for i in range(1, n + 1):
                 best = math.inf
                 arg = 0
+                arg_id = -1
                 for j, cv in ends_v.get(i, ()):
                     val = dp[j] + cv + lm
                     if val < best:
-                        best, arg = val, j
-                for j, base in allowed_rows[i]:
+                        best, arg, arg_id = val, j, -1
+                for j, base, wid in allowed_rows[i]:
                     val = dp[j] + base + lm
                     if val < best:
-                        best, arg = val, j
+                        best, arg, arg_id = val, j, wid
                 dp[i] = best
-                uses[i] = uses[arg] + 1
+                back[i] = arg
+                back_id[i] = arg_id
             total += dp[n]
-            n_uses += uses[n]
+            i = n
+            while i > 0:
+                n_uses += 1
+                if back_id[i] >= 0:
+                    piece_uses[back_id[i]] += 1
+                i = back[i]
         return total, n_uses
 
     def _dp_values(
@@ -601,10 +680,10 @@ class _Search:
             ends_v: dict[int, list[tuple[int, float]]] = {}
             for a, b, v in occ:
                 ends_v.setdefault(b - lo, []).append((a - lo, -log2[upper[v]]))
-            allowed_rows: list[list[tuple[int, float]]] = [[] for _ in range(n + 1)]
+            allowed_rows: list[list[tuple[int, float, int]]] = [[] for _ in range(n + 1)]
             for j, i, wid in pieces:
                 u = u_new[wid]
-                allowed_rows[i].append((j, id_len[wid] / u - log2[u]))
+                allowed_rows[i].append((j, id_len[wid] / u - log2[u], wid))
             out.append((n, ends_v, allowed_rows))
         return out
 
@@ -652,7 +731,14 @@ def mdl_vocabulary(
     t_start = time.perf_counter()
     incumbent = None
     nodes0 = 0
-    if not screening:
+    if screening:
+        # Greedy descent without screening first: the screened result is never
+        # worse than it (screening alone can collapse towards one-letter words).
+        greedy_time = None if time_limit is None else 0.25 * time_limit
+        greedy = _Search(sents, False, None, time_limit=greedy_time)
+        greedy.greedy(_GREEDY_NODES)
+        incumbent, nodes0 = greedy.best_words, greedy.nodes
+    else:
         # Warm start: a short screened search gives a good incumbent (any valid
         # vocabulary is an upper bound, so exactness is unaffected).
         warm_time = None if time_limit is None else 0.5 * time_limit
@@ -662,7 +748,14 @@ def mdl_vocabulary(
     remaining = None
     if time_limit is not None:
         remaining = max(time_limit - (time.perf_counter() - t_start), 1e-3)
-    search = _Search(sents, screening, node_limit, incumbent=incumbent, time_limit=remaining)
+    search = _Search(
+        sents,
+        screening,
+        node_limit,
+        incumbent=incumbent,
+        time_limit=remaining,
+        split_uses=None if screening else _SPLIT_USES,
+    )
     search.run()
     parses = []
     for s in sents:

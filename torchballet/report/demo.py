@@ -33,6 +33,8 @@ class DemoConfig:
         height: image height.
         width: image width.
         fps: frame rate of the synthetic data.
+        threads: torch intra-op threads; one measured fastest for these small
+            tensors on 2 cores (``benchmarks/``), and it keeps runs repeatable.
     """
 
     n_train: int = 10
@@ -41,6 +43,7 @@ class DemoConfig:
     height: int = 240
     width: int = 320
     fps: float = 25.0
+    threads: int = 1
 
 
 def keypoint_errors(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
@@ -92,6 +95,7 @@ def run_demo(
     from torchballet.track import Tracker
 
     cfg = config or DemoConfig()
+    torch.set_num_threads(cfg.threads)
     out = Path(out)
     _prepare_out(out)
     t_start = time.perf_counter()

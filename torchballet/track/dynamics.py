@@ -63,6 +63,11 @@ class MixtureConfig:
         resync_distance: radians; a particle-arm farther than this from its
             primitive's mean at its phase is re-assigned the primitive and phase of a
             near mean-trajectory point (sampled as at initialisation); 0 disables.
+        jump_fraction: share in ``[0, 1]`` of particle-arms that, each frame, jump to a
+            uniformly drawn primitive and phase of the model, at its mean pose (plus
+            ``init_std`` jitter). The likelihood keeps the few that land near the
+            truth, so a lost arm is found again; 0 disables (the paper has no such step;
+            the default 0.03 was chosen on synthetic seeds 0-4 of `scripts/eval_track.py`).
     """
 
     pull: float = 0.2
@@ -78,9 +83,10 @@ class MixtureConfig:
     free_fraction: float = 0.0
     free_std: float = 0.05
     resync_distance: float = 0.0
+    jump_fraction: float = 0.03
 
     def __post_init__(self) -> None:
-        for name in ("pull", "dynamics_weight", "entry_window", "free_fraction"):
+        for name in ("pull", "dynamics_weight", "entry_window", "free_fraction", "jump_fraction"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
@@ -341,7 +347,34 @@ class MixtureDynamics:
             ph_new[ended] = carry.clamp(0.0, 1.0 - 1e-4)
             s = s.clone()
             s[ended] = self._draw_speed(k_next, generator)
+        if c.jump_fraction > 0:
+            pred, k, ph_new, s = self._jump(pred, k, ph_new, s, generator)
         return MixtureState(pred, k, ph_new, s)
+
+    def _jump(
+        self,
+        th: torch.Tensor,
+        k: torch.Tensor,
+        ph: torch.Tensor,
+        s: torch.Tensor,
+        generator: torch.Generator | None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Move a ``jump_fraction`` of particle-arms to random model states (recovery)."""
+        c = self.config
+        u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
+        n_prim = self.means.shape[0]
+        k_j = torch.randint(0, n_prim, k.shape, generator=generator)
+        ph_j = torch.rand(k.shape, generator=generator, dtype=th.dtype) * (1.0 - 1e-4)
+        th_j = mean_at_phase(self.means, self.lengths, k_j, ph_j)
+        th_j = th_j + c.init_std * torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        s_j = self._draw_speed(k_j, generator)
+        jump = u < c.jump_fraction
+        return (
+            torch.where(jump.unsqueeze(-1), th_j, th),
+            torch.where(jump, k_j, k),
+            torch.where(jump, ph_j, ph),
+            torch.where(jump, s_j, s),
+        )
 
     def _locate(
         self, angles: torch.Tensor, generator: torch.Generator | None
