@@ -2,7 +2,9 @@
 
 Sentences come from a seeded random word grammar (words of 2-5 letters without
 repeated neighbours, a random Markov chain over words, sentences of 10-40 letters),
-like the paper's symbol sentences.  In the same run a plain exhaustive baseline
+like the paper's symbol sentences.  Each row also gives the greedy descent's
+description length (the floor the screened search must not exceed).  In the
+same run a plain exhaustive baseline
 (every segmentation of every sentence, keeping only substring-free ones, no
 bounds) is timed on the same inputs under a time cap.
 
@@ -27,6 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from torchballet.learn.quantize import SYMBOLS  # noqa: E402
 from torchballet.learn.vocabulary import (  # noqa: E402
+    _GREEDY_NODES,
+    _Search,
     description_length,
     mdl_vocabulary,
     parse_sentence,
@@ -111,6 +115,13 @@ def exhaustive_baseline(sentences: list[str], time_cap: float) -> tuple[float | 
     return best[0], time.perf_counter() - t0
 
 
+def greedy_baseline(sentences: list[str]) -> float:
+    """DL of the greedy descent (first option at every node, no bounds used)."""
+    search = _Search(sentences, False, None)
+    search.greedy(_GREEDY_NODES)
+    return round(search.best_cost, 4)
+
+
 def run_case(sentences: list[str], screening: bool, time_limit: float) -> dict[str, object]:
     t0 = time.perf_counter()
     voc = mdl_vocabulary(sentences, screening=screening, time_limit=time_limit)
@@ -170,6 +181,7 @@ def main() -> None:
                 "alphabet": a,
                 "letters": sum(map(len, sents)),
                 "grammar_words_description_length": grammar_dl,
+                "greedy_description_length": greedy_baseline(sents),
                 "baseline": None
                 if base_s is None
                 else {

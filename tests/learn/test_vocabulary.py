@@ -239,3 +239,62 @@ def test_exception_limits():
         mdl_vocabulary(["ab"], node_limit=0)
     with pytest.raises(ConfigError):
         mdl_vocabulary(["ab"], time_limit=0.0)
+
+
+# ---------------------------------------------------------------- exactness of the pruning
+
+
+@pytest.mark.parametrize("split_uses", [None, 1])
+def test_exact_matches_brute_force_longer_sentences(seed, split_uses, monkeypatch):
+    """Sentences of length up to 10 (alphabet 2-3, 1-2 sentences) against brute force.
+
+    ``split_uses=1`` makes the exact search split on a word at almost every node.
+    """
+    import torchballet.learn.vocabulary as vocabulary
+
+    if split_uses is not None:
+        monkeypatch.setattr(vocabulary, "_SPLIT_USES", split_uses)
+    rng = random.Random(2000 + seed)
+    for _ in range(40):
+        sents = random_instance(rng, max_len=10, max_sent=2)
+        voc = mdl_vocabulary(sents, screening=False)
+        assert voc.complete
+        assert voc.description_length == pytest.approx(brute_segmentations(sents), abs=1e-9), sents
+        check_result(voc, sents)
+
+
+def grammar_instance(rng: random.Random, n_sent: int, n_alpha: int) -> list[str]:
+    alpha = "abcdefghijklmnop"[:n_alpha]
+    words = ["".join(rng.choice(alpha) for _ in range(rng.randint(2, 4))) for _ in range(4)]
+    return ["".join(rng.choice(words) for _ in range(rng.randint(2, 5))) for _ in range(n_sent)]
+
+
+def test_split_branching_agrees_with_plain_branching(seed, monkeypatch):
+    """The binary word split (in V / never in V) is a partition: same optimum without it."""
+    import torchballet.learn.vocabulary as vocabulary
+
+    rng = random.Random(3000 + seed)
+    for _ in range(6):
+        sents = grammar_instance(rng, 4, 6)
+        with_split = mdl_vocabulary(sents, screening=False)
+        monkeypatch.setattr(vocabulary, "_SPLIT_USES", 10**9)
+        plain = mdl_vocabulary(sents, screening=False)
+        monkeypatch.undo()
+        assert with_split.complete and plain.complete
+        assert with_split.description_length == pytest.approx(plain.description_length, abs=1e-9), (
+            sents
+        )
+        check_result(with_split, sents)
+
+
+def test_screening_never_worse_than_greedy(seed):
+    from torchballet.learn.vocabulary import _Search
+
+    rng = random.Random(4000 + seed)
+    for _ in range(4):
+        sents = grammar_instance(rng, 6, 8)
+        greedy = _Search(sents, False, None)
+        greedy.greedy(200)
+        screened = mdl_vocabulary(sents, screening=True)
+        check_result(screened, sents)
+        assert screened.description_length <= greedy.best_cost + 1e-9

@@ -49,8 +49,20 @@ reaches the best complete vocabulary found so far (the one-letter vocabulary,
 always valid, is the first).
 A second bound (``_Search._dp_bound``) linearises the code length per use (a
 chord of ``-c log c`` and a tangent of ``M log M``) and minimises it over the
-parse of every stretch by dynamic programming.  Children are expanded first and
-visited in order of their lower bound.
+parse of every stretch by dynamic programming; a new word's occurrence count
+there is counted inside the remaining stretches only (it cannot be used in the
+parsed part).  Children are expanded first and visited in order of their lower
+bound.
+
+Word splits: the relaxation's weak spot is compound pieces (two or more true
+words glued together, cheap because the DP ignores that their parts could then
+not be words).  So the exact search also branches on the new piece that the
+DP's parse uses most (at least ``_SPLIT_USES`` times): one child adds it to
+``V``, the other forbids it for good (``forbidden``: no option, no DP piece).
+These two children partition the vocabularies below the node, as the
+stretch-end children do, so the search stays exact; in the first child every
+compound containing the word is banned and the bound rises.  A forbidden set
+only removes options, so forced-word propagation and all bounds stay valid.
 
 Screening
 ---------
@@ -61,7 +73,9 @@ covers.  Where nothing screened fits at a stretch end, the once-occurring words
 there are allowed too, so a result always exists.  Screening is a heuristic, not a
 safe pruning: on random tiny instances (alphabet 2-3, 1-4 sentences of length
 1-7) it missed the optimum in 175 of 1200 cases (15 %), typically where a
-once-used long word pays for itself.  With
+once-used long word pays for itself.  A screened search starts from the
+result of a greedy descent without screening (first option at every node, at
+most ``_GREEDY_NODES`` nodes), so it is never worse than that.  With
 ``screening=False`` a short screened search (at most 2000 nodes, or half the
 time limit) only supplies the first incumbent, which keeps the result exact.
 """
@@ -323,9 +337,9 @@ class _Search:
         self.exhausted = not self.stopped
 
     def greedy(self, node_budget: int) -> None:
-        """Greedy descent: the first option (best compression) at every node.
+        """Greedy descent: the first option at every node (the split word first if set).
 
-        Backtracks to the next option only where a choice leads nowhere; stops at
+        Backtracks to the next choice only where a choice leads nowhere; stops at
         the first complete vocabulary or after ``node_budget`` nodes.
         """
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
@@ -336,10 +350,13 @@ class _Search:
         stack: list[tuple[_Node, int]] = [] if root is None else [(root, 0)]
         while stack and self.leaves == leaves and self.nodes < end and not self.stopped:
             node, k = stack.pop()
-            if k >= len(node.options):
+            choices = node.options if node.split_word is None else [node.split_word, *node.options]
+            if k >= len(choices):
                 continue
             stack.append((node, k + 1))
-            w = node.options[k]
+            w = choices[k]
+            if k > 0 and w == node.split_word:
+                continue
             counts_w = dict(node.counts)
             counts_w[w] = 0
             subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
@@ -562,7 +579,7 @@ class _Search:
 
         def gain(w: str) -> tuple[int, int]:
             n_occ = sum(r.count(w) for r in rest)
-            return (-(n_occ - 1) * len(w), -len(w))
+            return (-(n_occ - 1) * len(w), len(w))
 
         opts = sorted(best_opts, key=gain)
         split_word = None
