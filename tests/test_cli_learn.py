@@ -1,20 +1,10 @@
 import argparse
 
 import pytest
-import torch
 
 from torchballet.commands import learn as learn_cmd
 from torchballet.errors import ConfigError
 from torchballet.learn import MotionModel
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # tiny tensors: on a shared 2-core machine intra-op threads only contend
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _parser():

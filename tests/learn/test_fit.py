@@ -16,16 +16,6 @@ from torchballet.errors import (
 from torchballet.learn import FitConfig, MotionModel, MotionModelEstimator, fit, fit_clips
 from torchballet.learn.estimator import boundaries_of, boundary_scores, frame_accuracy, frame_labels
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # tiny tensors: on a shared 2-core machine intra-op threads only contend
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 SMALL = {"n_clusters": 16, "n_symbols": 12}
 
 

@@ -17,15 +17,6 @@ from torchballet.learn.quantize import (
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Tiny tensors: on a loaded machine intra-op threads only add waiting time.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def numpy_fcm(
     X: np.ndarray, centers: np.ndarray, m: float, max_iter: int, tol: float
 ) -> np.ndarray:

@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -10,15 +9,6 @@ from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood, angle_log_likelihood
 from torchballet.track.tracker import Tracker
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    # Small tensors: on a loaded 2-core machine torch's thread pool only adds contention.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def test_smoke_matches_gaussian() -> None:

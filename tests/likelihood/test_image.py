@@ -96,8 +96,11 @@ def test_true_pose_scores_best(fitted, seed):
     g = torch.Generator().manual_seed(seed)
     wrong = POSE + 0.35 * torch.randn(64, 2, 4, generator=g)
     angles = torch.cat([POSE[None], wrong])[None]
-    for ll in (lik.log_likelihood(angles, obs), lik.terms(angles, obs).edge,
-               lik.terms(angles, obs).texture):
+    for ll in (
+        lik.log_likelihood(angles, obs),
+        lik.terms(angles, obs).edge,
+        lik.terms(angles, obs).texture,
+    ):
         assert int(ll.argmax()) == 0
         assert float(ll[0, 0] - ll[0, 1:].median()) > 1.0
 
@@ -105,7 +108,7 @@ def test_true_pose_scores_best(fitted, seed):
 def test_edges_alone_and_texture_alone(fitted):
     lik, frame = fitted
     obs = lik.prepare(frame[None])
-    angles = (POSE + 0.1 * torch.randn(1, 8, 2, 4, generator=torch.Generator().manual_seed(0)))
+    angles = POSE + 0.1 * torch.randn(1, 8, 2, 4, generator=torch.Generator().manual_seed(0))
     t = lik.terms(angles, obs)
     combined = lik.log_likelihood(angles, obs, distortion=False)
     torch.testing.assert_close(t.edge + t.texture, combined)
@@ -154,7 +157,7 @@ def test_gradcheck(fitted):
     lik, frame = fitted
     obs = lik.prepare(frame[None])
     g = torch.Generator().manual_seed(3)
-    angles = (POSE.double() + 0.05 * torch.randn(1, 2, 2, 4, generator=g, dtype=torch.float64))
+    angles = POSE.double() + 0.05 * torch.randn(1, 2, 2, 4, generator=g, dtype=torch.float64)
     angles.requires_grad_()
     assert torch.autograd.gradcheck(lambda a: lik.log_likelihood(a, obs), (angles,), atol=1e-5)
 
@@ -170,7 +173,8 @@ def test_chunks_agree_with_one_pass(fitted, seed):
         torch.testing.assert_close(
             chunked.log_likelihood(angles, obs, distortion=distortion),
             lik.log_likelihood(angles, obs, distortion=distortion),
-            atol=1e-4, rtol=1e-5,
+            atol=1e-4,
+            rtol=1e-5,
         )
     with pytest.raises(ConfigError):
         ImageLikelihoodConfig(chunk_size=0)

@@ -103,10 +103,14 @@ def test_fast_path_no_segments_floor():
 
 
 def test_gradcheck():
-    lines = torch.tensor([[[[10.0, 20.0], [50.0, 21.0]], [[12.0, 30.0], [40.0, 45.0]]]],
-                         dtype=torch.float64, requires_grad=True)
-    segments = torch.tensor([[[11.0, 22.0, 45.0, 19.0], [15.0, 33.0, 38.0, 44.0], [0, 0, 5, 90]]],
-                            dtype=torch.float64)
+    lines = torch.tensor(
+        [[[[10.0, 20.0], [50.0, 21.0]], [[12.0, 30.0], [40.0, 45.0]]]],
+        dtype=torch.float64,
+        requires_grad=True,
+    )
+    segments = torch.tensor(
+        [[[11.0, 22.0, 45.0, 19.0], [15.0, 33.0, 38.0, 44.0], [0, 0, 5, 90]]], dtype=torch.float64
+    )
     w = torch.ones(1, 3, dtype=torch.float64)
     assert torch.autograd.gradcheck(lambda x: line_log_support(x, segments, w), (lines,))
 

@@ -84,9 +84,7 @@ def test_gradcheck():
     ref = torch.rand(4, 1, 8, dtype=torch.float64)
     ref = ref / ref.sum(-1, keepdim=True)
     pts = (torch.rand(1, 1, 4, 1, 3, 2, dtype=torch.float64) * 9 + 1).requires_grad_()
-    assert torch.autograd.gradcheck(
-        lambda p: texture_log_likelihood(feats, p, ref, bins=2), (pts,)
-    )
+    assert torch.autograd.gradcheck(lambda p: texture_log_likelihood(feats, p, ref, bins=2), (pts,))
 
 
 def test_gradcheck_block_histograms_three_bins():

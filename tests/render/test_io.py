@@ -20,8 +20,9 @@ def clip() -> torch.Tensor:
     body = ArmBody()
     angles = torch.zeros(6, 2, 4)
     angles[:, :, 3] = torch.linspace(0.0, 1.2, 6)[:, None]
-    return render_video(angles, body, Camera.fit_to_image(body, H, W), height=H, width=W,
-                        noise_std=0.0)
+    return render_video(
+        angles, body, Camera.fit_to_image(body, H, W), height=H, width=W, noise_std=0.0
+    )
 
 
 def test_folder_round_trip_is_lossless_to_8_bits(tmp_path: Path, clip: torch.Tensor) -> None:

@@ -38,8 +38,9 @@ def test_single_pose_broadcasts() -> None:
 
 def test_stick_figure_marks_the_keypoints(seed: int) -> None:
     a = random_angles(2, seed)
-    out = draw_overlay(torch.zeros(2, 3, H, W), a, BODY, CAM, outlines=False,
-                       stick_color=(1.0, 0.0, 0.0))
+    out = draw_overlay(
+        torch.zeros(2, 3, H, W), a, BODY, CAM, outlines=False, stick_color=(1.0, 0.0, 0.0)
+    )
     kp = keypoints_2d(a, BODY, CAM)
     for t in range(2):
         for arm in range(2):

@@ -1,10 +1,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from typing import NamedTuple
 
-import pytest
 import torch
 
 from torchballet.track.filter import (
@@ -14,15 +12,6 @@ from torchballet.track.filter import (
     gather_particles_per_arm,
     reweight,
 )
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    # Small tensors: on a loaded 2-core machine torch's thread pool only adds contention.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 class Toy(NamedTuple):

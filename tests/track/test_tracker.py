@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -12,16 +11,6 @@ from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueR
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    # Small tensors: on a loaded 2-core machine torch's thread pool only adds contention.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 
 L = 15  # frames per primitive
 
