@@ -357,21 +357,25 @@ class _Search:
             w = choices[k]
             if k > 0 and w == node.split_word:
                 continue
-            counts_w = dict(node.counts)
-            counts_w[w] = 0
-            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
-            child = self._expand(
-                [*node.V, w],
-                node.sub_v | subs,
-                counts_w,
-                node.M,
-                node.S,
-                node.lex + len(w),
-                node.stretches,
-                node.forbidden,
-            )
+            child = self._with_word(node, w)
             if child is not None:
                 stack.append((child, 0))
+
+    def _with_word(self, node: _Node, w: str) -> _Node | None:
+        """The child of ``node`` whose vocabulary also holds ``w`` (None if pruned)."""
+        counts_w = dict(node.counts)
+        counts_w[w] = 0
+        subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
+        return self._expand(
+            [*node.V, w],
+            node.sub_v | subs,
+            counts_w,
+            node.M,
+            node.S,
+            node.lex + len(w),
+            node.stretches,
+            node.forbidden,
+        )
 
     def _search(self, node: _Node, discrepancies: int | None = None) -> None:
         """Expand every child, then visit them best lower bound first.
@@ -387,19 +391,7 @@ class _Search:
         # V), or one child per option at the stretch end with the fewest options.
         # Both partition the vocabularies below the node.
         for w in node.options if split is None else [split]:
-            counts_w = dict(node.counts)
-            counts_w[w] = 0
-            subs = {w[i:j] for i in range(len(w)) for j in range(i + 1, len(w) + 1)}
-            child = self._expand(
-                [*node.V, w],
-                node.sub_v | subs,
-                counts_w,
-                node.M,
-                node.S,
-                node.lex + len(w),
-                node.stretches,
-                node.forbidden,
-            )
+            child = self._with_word(node, w)
             if child is not None:
                 children.append(child)
         if split is not None:

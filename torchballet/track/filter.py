@@ -96,6 +96,20 @@ class StepResult(NamedTuple):
     resampled: torch.Tensor
 
 
+def _gather_dim1(state: S, indices: torch.Tensor) -> S:
+    """``field[b, i, ...] = old[b, indices[b, i, ...], ...]`` for every field.
+
+    ``indices`` covers the leading dims of each field (``(B, P)`` or ``(B, P, A)``)
+    and is broadcast over the rest.
+    """
+    n = indices.dim()
+    out = []
+    for t in state:
+        idx = indices.reshape(*indices.shape, *([1] * (t.dim() - n)))
+        out.append(torch.gather(t, 1, idx.expand(*indices.shape, *t.shape[n:])))
+    return type(state)(*out)
+
+
 def gather_particles(state: S, indices: torch.Tensor) -> S:
     """Select particles by ancestor index in every field of a particle state.
 
@@ -106,13 +120,7 @@ def gather_particles(state: S, indices: torch.Tensor) -> S:
     Returns:
         the state with ``field[b, i] = old_field[b, indices[b, i]]``.
     """
-    out = []
-    for t in state:
-        idx = indices.reshape(*indices.shape, *([1] * (t.dim() - 2))).expand(
-            *indices.shape, *t.shape[2:]
-        )
-        out.append(torch.gather(t, 1, idx))
-    return type(state)(*out)
+    return _gather_dim1(state, indices)
 
 
 def reweight(
@@ -188,11 +196,7 @@ def gather_particles_per_arm(state: S, indices: torch.Tensor) -> S:
     Returns:
         the state with ``field[b, i, a] = old_field[b, indices[b, i, a], a]``.
     """
-    out = []
-    for t in state:
-        idx = indices.reshape(*indices.shape, *([1] * (t.dim() - 3))).expand_as(t)
-        out.append(torch.gather(t, 1, idx))
-    return type(state)(*out)
+    return _gather_dim1(state, indices)
 
 
 def arm_factored_step(
