@@ -22,6 +22,7 @@ QUIET = MixtureConfig(
     init_std=0.0,
     pull=0.5,
     jump_fraction=0.0,
+    relocate_fraction=0.0,
 )
 
 
@@ -123,7 +124,13 @@ def test_static_primitive_holds_pose_for_its_duration(seed: int) -> None:
     trans = [[0.0, 1, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [0, 0, 0, 1.0]]
     dyn = MixtureDynamics(
         ramp_model(trans),
-        MixtureConfig(noise_scale=0.0, min_noise_std=0.0, speed_walk_std=0.0, jump_fraction=0.0),
+        MixtureConfig(
+            noise_scale=0.0,
+            min_noise_std=0.0,
+            speed_walk_std=0.0,
+            jump_fraction=0.0,
+            relocate_fraction=0.0,
+        ),
     )
     g = torch.Generator().manual_seed(seed)
     n = 300
@@ -146,7 +153,8 @@ def test_static_primitive_holds_pose_for_its_duration(seed: int) -> None:
 
 def test_speed_walk_stays_positive(seed: int) -> None:
     dyn = MixtureDynamics(
-        ramp_model(speed_std=0.5), MixtureConfig(speed_walk_std=1.0, jump_fraction=0.0)
+        ramp_model(speed_std=0.5),
+        MixtureConfig(speed_walk_std=1.0, jump_fraction=0.0, relocate_fraction=0.0),
     )
     g = torch.Generator().manual_seed(seed)
     s = dyn.initialize(torch.zeros(2, 2, 4), 100, g)
@@ -237,7 +245,10 @@ def test_optional_moves_keep_state_valid(seed: int) -> None:
         torch.ones(1, 1, 2),
     )
     quiet = MixtureDynamics(
-        ramp_model(), MixtureConfig(resync_distance=0.5, min_noise_std=0.0, jump_fraction=0.0)
+        ramp_model(),
+        MixtureConfig(
+            resync_distance=0.5, min_noise_std=0.0, jump_fraction=0.0, relocate_fraction=0.0
+        ),
     )
     out = quiet.predict(far, g)
     assert out.primitive.tolist() == [[[3, 3]]]
@@ -270,3 +281,68 @@ def test_jump_recovery_draws_uniform_model_states(seed: int) -> None:
         torch.ones(1, n, 2),
     )
     assert bool((quiet.predict(s0, torch.Generator().manual_seed(seed)).primitive == 0).all())
+
+
+def test_relocation_keeps_angles_and_moves_to_nearby_branches(seed: int) -> None:
+    # relocate_fraction=1: every particle-arm keeps its predicted angles and takes the
+    # primitive and phase of a mean-trajectory point near them.
+    base = dict(
+        pull=0.0,
+        dynamics_weight=0.0,
+        noise_scale=0.0,
+        min_noise_std=0.0,
+        speed_walk_std=0.0,
+        jump_fraction=0.0,
+        init_temperature=0.02,
+    )
+    model = ramp_model()
+    moved = MixtureDynamics(model, MixtureConfig(relocate_fraction=1.0, **base))
+    still = MixtureDynamics(model, MixtureConfig(relocate_fraction=0.0, **base))
+    n = 2000
+    # Half the particles sit at 5.5 but are labelled "up" (which spans 0..1): they
+    # must land on "far" (5..6) near its middle. The other half sit at 0.5 on "up",
+    # where "up" and "down" cross: both branches must be taken.
+    angles = torch.cat([torch.full((1, n, 1, 4), 5.5), torch.full((1, n, 1, 4), 0.5)], dim=2)
+    s = MixtureState(
+        angles,
+        torch.zeros(1, n, 2, dtype=torch.long),
+        torch.full((1, n, 2), 0.5),
+        torch.ones(1, n, 2),
+    )
+    a = moved.predict(s, torch.Generator().manual_seed(seed))
+    b = still.predict(s, torch.Generator().manual_seed(seed))
+    torch.testing.assert_close(a.angles, b.angles)
+    assert bool((b.primitive == 0).all())  # without relocation nobody changes
+    assert bool((a.primitive[..., 0] == 3).all())
+    pos = 5.0 + a.phase[..., 0]  # the far trajectory runs 5 -> 6 over the phase
+    assert float((pos - a.angles[..., 0, 0]).abs().max()) < 0.1
+    share_down = float((a.primitive[..., 1] == 1).float().mean())
+    assert bool(((a.primitive[..., 1] == 0) | (a.primitive[..., 1] == 1)).all())
+    assert 0.4 < share_down < 0.6
+    with pytest.raises(ConfigError, match="relocate_fraction"):
+        MixtureConfig(relocate_fraction=-0.1)
+
+
+def test_jump_prior_weights_jumped_particles_by_the_proposal_ratio(seed: int) -> None:
+    import math
+
+    g = torch.Generator().manual_seed(seed)
+    cfg = MixtureConfig(jump_fraction=0.5, jump_prior=0.05)
+    dyn = MixtureDynamics(ramp_model(), cfg)
+    s = dyn.predict(dyn.initialize(torch.zeros(2, 2, 4), 400, g), g)
+    assert s.jumped is not None and s.jumped.shape == (2, 400, 2)
+    share = float(s.jumped.float().mean())
+    assert 0.4 < share < 0.6
+    fix = dyn.log_weight_correction(s)
+    assert fix is not None and fix.shape == (2, 400, 2)
+    torch.testing.assert_close(fix[s.jumped], torch.full_like(fix[s.jumped], math.log(0.1)))
+    torch.testing.assert_close(fix[~s.jumped], torch.full_like(fix[~s.jumped], math.log(1.9)))
+    # jump_prior None (or equal to jump_fraction): the jump is part of the prior.
+    for other in (
+        MixtureConfig(jump_fraction=0.5),
+        MixtureConfig(jump_fraction=0.5, jump_prior=0.5),
+    ):
+        d2 = MixtureDynamics(ramp_model(), other)
+        assert d2.log_weight_correction(d2.predict(s, g)) is None
+    with pytest.raises(ConfigError, match="jump_prior"):
+        MixtureConfig(jump_prior=0.0)

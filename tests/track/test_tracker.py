@@ -333,3 +333,34 @@ def test_factor_arms_modes_agree_in_quality(seed: int) -> None:
     assert rmse(split.angles[0], truth) <= rmse(joint.angles[0], truth) + 0.01
     with pytest.raises(ConfigError, match="factor_arms"):
         Tracker(up_down_model(), DeadFrames(set()), factor_arms=True).track(obs, truth[0])
+
+
+@pytest.mark.parametrize("factor_arms", [True, False])
+def test_jump_prior_discounts_jumped_particles(factor_arms: bool) -> None:
+    from torchballet.track import MixtureConfig
+
+    # Frames after the first carry no observation: the weights are the prior's alone.
+    # Half the particle-arms jump to random model states every frame; with the jump as
+    # part of the prior they drag the estimate towards the model's average pose, as a
+    # defensive proposal of small prior mass they hardly count.
+    truth, _ = up_down_truth(4)
+    obs = truth.clone()
+    obs[1:] = float("nan")
+    errs = {}
+    for name, cfg in (
+        ("prior", MixtureConfig(jump_fraction=0.5)),
+        ("proposal", MixtureConfig(jump_fraction=0.5, jump_prior=1e-6)),
+        ("none", MixtureConfig(jump_fraction=0.0)),
+    ):
+        tr = Tracker(
+            up_down_model(),
+            AngleLikelihood(0.1),
+            n_particles=256,
+            seed=1,
+            mixture_config=cfg,
+            factor_arms=factor_arms,
+        )
+        res = tr.track(obs, truth[0])
+        errs[name] = rmse(res.angles[0, 1:], truth[1:])
+    assert errs["prior"] > 2 * errs["proposal"]
+    assert errs["proposal"] < errs["none"] + 0.05  # fewer effective particles, no bias

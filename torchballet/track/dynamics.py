@@ -66,8 +66,24 @@ class MixtureConfig:
         jump_fraction: share in ``[0, 1]`` of particle-arms that, each frame, jump to a
             uniformly drawn primitive and phase of the model, at its mean pose (plus
             ``init_std`` jitter). The likelihood keeps the few that land near the
-            truth, so a lost arm is found again; 0 disables (the paper has no such step;
-            the default 0.03 was chosen on synthetic seeds 0-4 of `scripts/eval_track.py`).
+            truth, so a lost arm is found again; 0 disables (the paper has no such step).
+        relocate_fraction: share in ``[0, 1]`` of particle-arms that, each frame, keep
+            their angles but take a new primitive and phase, sampled (as at
+            initialisation) by closeness of their angles to the points of all mean
+            trajectories. Where trajectories cross (a move passing a held pose, two
+            moves sharing a stretch) particles can change branch there, not only at a
+            primitive's end; 0 disables (the paper switches only at the end). The
+            defaults ``relocate_fraction=0.05, jump_fraction=0.01`` were chosen on
+            synthetic seeds 0-14 of ``scripts/eval_track.py`` (frontal and 45 degrees);
+            the README reports held-out seeds.
+        jump_prior: the prior probability per frame that an arm re-enters at a random
+            model state; ``None`` means ``jump_fraction`` (the jump is then part of the
+            prior itself). With a smaller value the jump is a *defensive proposal*: the
+            jumped particle-arms get the importance factor ``jump_prior /
+            jump_fraction`` and the others ``(1 - jump_prior) / (1 - jump_fraction)``
+            (see :meth:`MixtureDynamics.log_weight_correction`), so a jumped particle
+            takes over only where it explains the frame clearly better than the
+            particles that followed the dynamics (a lost arm), not on a near-tie.
     """
 
     pull: float = 0.2
@@ -83,10 +99,19 @@ class MixtureConfig:
     free_fraction: float = 0.0
     free_std: float = 0.05
     resync_distance: float = 0.0
-    jump_fraction: float = 0.03
+    jump_fraction: float = 0.01
+    relocate_fraction: float = 0.05
+    jump_prior: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("pull", "dynamics_weight", "entry_window", "free_fraction", "jump_fraction"):
+        for name in (
+            "pull",
+            "dynamics_weight",
+            "entry_window",
+            "free_fraction",
+            "jump_fraction",
+            "relocate_fraction",
+        ):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
@@ -106,6 +131,10 @@ class MixtureConfig:
                 f"MixtureConfig needs 0 < min_speed < max_speed, got {self.min_speed}, "
                 f"{self.max_speed}"
             )
+        if self.jump_prior is not None and not 0.0 < self.jump_prior <= 1.0:
+            raise ConfigError(
+                f"MixtureConfig.jump_prior must be in (0, 1] or None, got {self.jump_prior}"
+            )
         if not self.init_temperature > 0:
             raise ConfigError(
                 f"MixtureConfig.init_temperature must be > 0, got {self.init_temperature}"
@@ -120,12 +149,15 @@ class MixtureState(NamedTuple):
         primitive: primitive index per arm, long :math:`(B, P, A)`.
         phase: position within the primitive in ``[0, 1)``, :math:`(B, P, A)`.
         speed: speed factor ``s > 0``, :math:`(B, P, A)`.
+        jumped: bool :math:`(B, P, A)`, the particle-arms that jumped to a random model
+            state in the last :meth:`MixtureDynamics.predict` (``None``: none did).
     """
 
     angles: torch.Tensor
     primitive: torch.Tensor
     phase: torch.Tensor
     speed: torch.Tensor
+    jumped: torch.Tensor | None = None
 
 
 def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -136,6 +168,17 @@ def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """
     out = table.index_select(0, index.reshape(-1))
     return out.reshape(*index.shape, *table.shape[1:])
+
+
+def _categorical(probs: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+    """One draw per row of ``probs`` :math:`(N, C)` by inverse CDF, long :math:`(N,)`.
+
+    Cheaper than ``torch.multinomial`` for many categories (one uniform per row).
+    """
+    cdf = probs.cumsum(-1)
+    u = torch.rand(probs.shape[0], 1, generator=generator, dtype=probs.dtype) * cdf[:, -1:]
+    idx = torch.searchsorted(cdf, u, right=True).squeeze(-1)
+    return idx.clamp(max=probs.shape[-1] - 1)
 
 
 def mean_at_phase(
@@ -234,6 +277,14 @@ class MixtureDynamics:
         self.n_primitives = int(k)
         self.n_joints = int(self.means.shape[-1])
         self.dtype = dtype
+        # For locating poses on the mean trajectories: every point, and a log-prior
+        # that gives each primitive's points one unit of mass (-inf on padding).
+        lmax = self.means.shape[1]
+        self._flat_means = self.means.reshape(k * lmax, -1)
+        self._flat_sq = (self._flat_means**2).sum(-1)
+        valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)
+        bias = (-self.lengths.to(dtype).log()).unsqueeze(1).expand(k, lmax)
+        self._locate_bias = bias.masked_fill(~valid, -math.inf).reshape(k * lmax)
 
     def _draw_speed(
         self, primitive: torch.Tensor, generator: torch.Generator | None
@@ -281,7 +332,8 @@ class MixtureDynamics:
         phase = phase.clamp(0.0, 1.0 - 1e-4)
         noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
         angles = init.unsqueeze(1) + c.init_std * noise
-        return MixtureState(angles, prim, phase, self._draw_speed(prim, generator))
+        jumped = torch.zeros(prim.shape, dtype=torch.bool)
+        return MixtureState(angles, prim, phase, self._draw_speed(prim, generator), jumped)
 
     def predict(
         self, state: MixtureState, generator: torch.Generator | None = None
@@ -296,7 +348,7 @@ class MixtureDynamics:
             the moved particles.
         """
         c = self.config
-        th, k, ph, s = state
+        th, k, ph, s = state.angles, state.primitive, state.phase, state.speed
         z_s = torch.randn(s.shape, generator=generator, dtype=s.dtype)
         s = (s + c.speed_walk_std * z_s).clamp(c.min_speed, c.max_speed)
         dphase = s / self.duration[k]
@@ -347,9 +399,61 @@ class MixtureDynamics:
             ph_new[ended] = carry.clamp(0.0, 1.0 - 1e-4)
             s = s.clone()
             s[ended] = self._draw_speed(k_next, generator)
+        if c.relocate_fraction > 0:
+            k, ph_new, s = self._relocate(pred, k, ph_new, s, generator)
+        jumped = torch.zeros(k.shape, dtype=torch.bool)
         if c.jump_fraction > 0:
-            pred, k, ph_new, s = self._jump(pred, k, ph_new, s, generator)
-        return MixtureState(pred, k, ph_new, s)
+            pred, k, ph_new, s, jumped = self._jump(pred, k, ph_new, s, generator)
+        return MixtureState(pred, k, ph_new, s, jumped)
+
+    def log_weight_correction(self, state: MixtureState) -> torch.Tensor | None:
+        """Importance factor of the jump proposal, log, :math:`(B, P, A)` (or ``None``).
+
+        The particles are drawn from ``q = (1 - f) p_dyn + f u`` (``f`` the
+        ``jump_fraction``, ``u`` the uniform model states) while the prior is
+        ``(1 - r) p_dyn + r u`` (``r`` the ``jump_prior``); labelling each draw by its
+        component, the weight factor is ``r / f`` for jumped particle-arms and
+        ``(1 - r) / (1 - f)`` for the others. ``None`` when ``r = f`` (no correction).
+
+        Args:
+            state: particles from :meth:`predict`.
+
+        Returns:
+            log factors to add to the per-arm log-likelihoods, or ``None``.
+        """
+        c = self.config
+        r = c.jump_prior
+        f = c.jump_fraction
+        if r is None or f <= 0 or r == f or state.jumped is None:
+            return None
+        stay = math.log1p(-r) - math.log1p(-f) if r < 1 and f < 1 else 0.0
+        jump = math.log(r) - math.log(f)
+        return torch.where(
+            state.jumped,
+            torch.tensor(jump, dtype=state.phase.dtype),
+            torch.tensor(stay, dtype=state.phase.dtype),
+        )
+
+    def _relocate(
+        self,
+        th: torch.Tensor,
+        k: torch.Tensor,
+        ph: torch.Tensor,
+        s: torch.Tensor,
+        generator: torch.Generator | None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Give a ``relocate_fraction`` of particle-arms the primitive and phase near their pose."""
+        u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
+        sel = u < self.config.relocate_fraction
+        if not bool(sel.any()):
+            return k, ph, s
+        k_r, ph_r = self._locate(th[sel], generator)
+        k, ph, s = k.clone(), ph.clone(), s.clone()
+        changed = k_r != k[sel]
+        # A particle that stays in its primitive keeps its speed; a new one draws one.
+        s_sel = torch.where(changed, self._draw_speed(k_r, generator), s[sel])
+        k[sel], ph[sel], s[sel] = k_r, ph_r, s_sel
+        return k, ph, s
 
     def _jump(
         self,
@@ -358,7 +462,7 @@ class MixtureDynamics:
         ph: torch.Tensor,
         s: torch.Tensor,
         generator: torch.Generator | None,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Move a ``jump_fraction`` of particle-arms to random model states (recovery)."""
         c = self.config
         u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
@@ -374,6 +478,7 @@ class MixtureDynamics:
             torch.where(jump, k_j, k),
             torch.where(jump, ph_j, ph),
             torch.where(jump, s_j, s),
+            jump,
         )
 
     def _locate(
@@ -382,11 +487,11 @@ class MixtureDynamics:
         """Primitive and phase sampled by closeness to the mean points, ``(N, J)`` -> ``(N,)``."""
         c = self.config
         k, lmax, j = self.means.shape
-        d2 = ((angles.reshape(-1, 1, 1, j) - self.means) ** 2).sum(-1)  # (N, K, L)
-        valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)
-        logits = -d2 / (2 * c.init_temperature**2) - self.lengths.to(d2.dtype).log().unsqueeze(1)
-        logits = logits.masked_fill(~valid, -math.inf).reshape(-1, k * lmax)
-        flat = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
+        a = angles.reshape(-1, j).to(self.dtype)
+        # Squared distances to every mean point as one matrix product, (N, K * L).
+        d2 = (a * a).sum(-1, keepdim=True) - 2.0 * a @ self._flat_means.T + self._flat_sq
+        logits = -d2.clamp_min(0.0) / (2 * c.init_temperature**2) + self._locate_bias
+        flat = _categorical(torch.softmax(logits, -1), generator)
         prim = flat // lmax
         last = (self.lengths[prim] - 1).to(angles.dtype)
         phase = (flat % lmax).to(angles.dtype) / last.clamp_min(1.0)

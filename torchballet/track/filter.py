@@ -100,11 +100,14 @@ def _gather_dim1(state: S, indices: torch.Tensor) -> S:
     """``field[b, i, ...] = old[b, indices[b, i, ...], ...]`` for every field.
 
     ``indices`` covers the leading dims of each field (``(B, P)`` or ``(B, P, A)``)
-    and is broadcast over the rest.
+    and is broadcast over the rest; ``None`` fields stay ``None``.
     """
     n = indices.dim()
-    out = []
+    out: list[Any] = []
     for t in state:
+        if t is None:  # an optional field that is not set
+            out.append(None)
+            continue
         idx = indices.reshape(*indices.shape, *([1] * (t.dim() - n)))
         out.append(torch.gather(t, 1, idx.expand(*indices.shape, *t.shape[n:])))
     return type(state)(*out)

@@ -315,6 +315,8 @@ class Tracker:
                 "factor_arms=True needs a likelihood with log_likelihood_arms() or terms()"
             )
         k = int(dyn.n_primitives)
+        # Importance factors of a defensive jump proposal (MixtureConfig.jump_prior).
+        correction = getattr(dyn, "log_weight_correction", None)
 
         show = (
             progress
@@ -355,9 +357,12 @@ class Tracker:
             obs = lik.prepare(frame)
 
             def score(s: Any, obs: Any = obs) -> torch.Tensor:
+                fix = correction(s) if correction is not None else None
                 if arm_score is not None:
-                    return arm_score(dyn.angles(s), obs)
-                return lik.log_likelihood(dyn.angles(s), obs, **kwargs)
+                    ll = arm_score(dyn.angles(s), obs)
+                    return ll if fix is None else ll + fix.to(ll.dtype)
+                ll = lik.log_likelihood(dyn.angles(s), obs, **kwargs)
+                return ll if fix is None else ll + fix.sum(-1).to(ll.dtype)
 
             step = arm_factored_step if arm_score is not None else condensation_step
             res = step(
