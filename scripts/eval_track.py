@@ -8,10 +8,15 @@
    share of frames lost (error > 15% of arm length), and the frame accuracy of the
    video segmentation into primitives (argmax of the primitive probabilities, Hungarian
    matching to the ground-truth labels, pooled over arms and seeds).
-2. Mocap. A model is learned from CMU subject 05 trials; held-out trials get Gaussian
-   noise and 30% of frames removed; the tracker with ``AngleLikelihood`` fills them in.
-   Reported: RMSE (radians) of the mixture, of constant velocity, and of the raw
-   observations (on the frames that have them).
+2. Mocap. A model is learned from CMU subject 05 trials (at each ``--mocap-fps``);
+   held-out trials (05_07, on which the variants' settings were chosen, 05_08, and
+   86_01 of another subject) get Gaussian noise and 30% of frames removed; the
+   tracker with ``AngleLikelihood`` fills them in. Reported per trial, over all frames
+   and over the missing ones: the mean elbow/wrist error in cm (forward kinematics,
+   free of the angle convention) and the joint-angle RMSE (wrapped, nearer Euler
+   branch of the shoulder), for the mixture, constant velocity and two variants
+   (``MOCAP_METHODS``), beside the raw observations (seen frames) and the causal
+   hold-last-observation baseline (missing frames).
 
 Prints JSON and a markdown table.
 
@@ -37,10 +42,13 @@ from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track import ConstantVelocityConfig, MixtureConfig, Tracker
 
 REPO = Path(__file__).resolve().parents[1]
-METHODS = (
-    ("mixture", "mixture", True),
-    ("constant_velocity", "constant_velocity", True),
-    ("mixture_no_distortion", "mixture", False),
+#: (name, dynamics, distortion factor, mixture config or None for the defaults)
+METHODS: tuple[tuple[str, str, bool, MixtureConfig | None], ...] = (
+    ("mixture", "mixture", True, None),
+    ("constant_velocity", "constant_velocity", True, None),
+    ("mixture_no_distortion", "mixture", False, None),
+    # the paper's mixture: branches only at a primitive's end, no re-entry jumps
+    ("mixture_paper", "mixture", True, MixtureConfig(jump_fraction=0.0, relocate_fraction=0.0)),
 )
 
 
@@ -76,7 +84,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
             truth = clip.angles
             frames = render_video(truth, body, cam, height=args.height, width=args.width, seed=seed)
             truth_kp = keypoints_2d(truth, body, cam)
-            for name, dyn, dist in METHODS:
+            for name, dyn, dist, mix_cfg in METHODS:
                 tracker = Tracker(
                     model,
                     ImageLikelihood(body, cam),
@@ -84,6 +92,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                     dynamics=dyn,
                     distortion=dist,
                     seed=seed,
+                    mixture_config=mix_cfg,
                 )
                 t0 = time.perf_counter()
                 res = tracker.track(frames, truth[0], progress=False)
@@ -103,7 +112,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                     for arm in range(2):
                         pred_labels.append(best[:, arm].tolist())
                         true_labels.append(clip.labels(arm))
-        for name, _, _ in METHODS:
+        for name, _, _, _ in METHODS:
             err = torch.cat(per_method[name])
             rows.append(
                 {
@@ -119,76 +128,184 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                 }
             )
     acc = frame_accuracy(pred_labels, true_labels) if pred_labels else float("nan")
-    return {"rows": rows, "segmentation_frame_accuracy_frontal": round(acc, 3)}
+    out: dict[str, Any] = {"rows": rows, "segmentation_frame_accuracy_frontal": round(acc, 3)}
+    if args.cv_sweep:
+        out["cv_particle_sweep"] = cv_particle_sweep(model, args)
+    return out
+
+
+def cv_particle_sweep(model: MotionModel, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Constant velocity (and the mixture) at several particle counts, frontal view.
+
+    Per count: mean error (% arm), lost frames, and the first lost frame per seed next
+    to the end of the clip's first primitive (the paper: constant velocity drifts after
+    the first pose at any particle count).
+    """
+    from torchballet.data import synthetic_ballet_clip
+    from torchballet.likelihood.image import ImageLikelihood
+    from torchballet.render import render_video
+
+    body = ArmBody()
+    cam = Camera.fit_to_image(body, args.height, args.width)
+    arm_px = body.arm_length * cam.scale
+    seeds = args.seeds[: args.cv_sweep_seeds]
+    clips = [synthetic_ballet_clip(args.frames, fps=model.fps, seed=1000 + s) for s in seeds]
+    videos = [
+        render_video(c.angles, body, cam, height=args.height, width=args.width, seed=s)
+        for c, s in zip(clips, seeds)
+    ]
+    rows = []
+    for n_particles in args.cv_sweep:
+        for dyn in ("constant_velocity", "mixture"):
+            errs, first_lost, first_end = [], [], []
+            for seed, clip, frames in zip(seeds, clips, videos):
+                res = Tracker(
+                    model,
+                    ImageLikelihood(body, cam),
+                    n_particles=n_particles,
+                    dynamics=dyn,
+                    seed=seed,
+                ).track(frames, clip.angles[0], progress=False)
+                assert res.keypoints is not None
+                err = keypoint_error(res.keypoints[0], keypoints_2d(clip.angles, body, cam))
+                errs.append(err)
+                lost = (err > 0.15 * arm_px).nonzero().flatten()
+                first_lost.append(int(lost[0]) if len(lost) else None)
+                first_end.append(min(int(seg[0][1]) for seg in clip.segments))
+            e = torch.cat(errs)
+            rows.append(
+                {
+                    "particles": n_particles,
+                    "dynamics": dyn,
+                    "mean_error_pct_arm": round(100 * float(e.mean()) / arm_px, 2),
+                    "lost_frames_pct": round(100 * float((e > 0.15 * arm_px).float().mean()), 2),
+                    "first_lost_frame": first_lost,
+                    "first_primitive_end": first_end,
+                }
+            )
+            print(f"  sweep {rows[-1]}", file=sys.stderr, flush=True)
+    return rows
+
+
+#: Mocap methods: name -> (dynamics, Tracker keyword arguments). The two variants were
+#: chosen on trial 05_07 (3 tracker seeds, mean elbow/wrist error) only; 05_08 and
+#: 86_01 are held out.
+MOCAP_METHODS: dict[str, tuple[str, dict[str, Any]]] = {
+    "mixture": ("mixture", {}),
+    "constant_velocity": ("constant_velocity", {}),
+    # no pull towards the mean trajectories of the training trials, 30% of the
+    # particle-arms random-walking 0.2 rad per frame, 10% re-located to a near primitive
+    # (jump_fraction pinned at the value the selection ran with)
+    "mixture_mocap": ("mixture", {"mixture_config": MixtureConfig.for_mocap()}),
+    # a plain random walk of 0.2 rad per frame (dance at 30 fps moves 0.16-0.25 rad per
+    # joint and frame at the 90th percentile, far beyond the default 0.03)
+    "random_walk": (
+        "constant_velocity",
+        {"cv_config": ConstantVelocityConfig(position_std=0.2, velocity_std=0.0, damping=0.0)},
+    ),
+}
+#: Per held-out trial: ASF subject and role (settings were chosen on "selection" only).
+MOCAP_TRIALS = {"05_07": "selection", "05_08": "held-out", "86_01": "held-out, subject 86"}
+
+
+def hold_last(obs: torch.Tensor, init: torch.Tensor) -> torch.Tensor:
+    """The causal baseline: a missing value repeats the last seen one (or ``init``).
+
+    ``obs`` (T, A, J) with NaN = missing, ``init`` (A, J) the pose the tracker starts
+    from; returns (T, A, J).
+    """
+    out = obs.clone()
+    out[0] = torch.where(torch.isnan(out[0]), init, out[0])
+    for t in range(1, out.shape[0]):
+        out[t] = torch.where(torch.isnan(out[t]), out[t - 1], out[t])
+    return out
+
+
+def mocap_errors(
+    est: torch.Tensor, truth: torch.Tensor, frames: torch.Tensor, body: ArmBody
+) -> dict[str, float]:
+    """Angle RMSE (rad) and mean elbow/wrist distance (cm) over ``frames`` (bool (T,)).
+
+    The angle residual is wrapped and takes the nearer Euler representation of the
+    shoulder (``angle_residual(..., euler_alias=True)``), so it measures poses, not
+    branches; the distance (forward kinematics with the subject's skeleton) is free of
+    any angle convention.
+    """
+    from torchballet.body.kinematics import forward_kinematics
+    from torchballet.likelihood.angles import angle_residual
+
+    r = angle_residual(est[frames], truth[frames], euler_alias=True)
+    fk_e = forward_kinematics(est[frames], body)[..., 1:, :]
+    fk_t = forward_kinematics(truth[frames], body)[..., 1:, :]
+    return {
+        "rmse": round(float(r.pow(2).mean().sqrt()), 4),
+        "cm": round(100 * float((fk_e - fk_t).norm(dim=-1).mean()), 2),
+    }
 
 
 def eval_mocap(args: argparse.Namespace) -> dict[str, Any]:
-    from torchballet.data.asf_amc import load_amc
+    from torchballet.data.asf_amc import body_from_asf, load_amc
     from torchballet.learn.estimator import fit_clips
 
     cmu = Path(args.cmu)
     if not (cmu / "05.asf").is_file():
         return {"skipped": f"CMU samples not found at {cmu}"}
     train_ids = ["05_02", "05_03", "05_04", "05_05", "05_06"]
-    test_ids = ["05_07"] if args.quick else ["05_07", "05_08"]
-    fps = args.mocap_fps
-    train = [load_amc(cmu / "05.asf", cmu / f"{i}.amc").resample(fps) for i in train_ids]
-    model = fit_clips(train)
+    test_ids = (
+        ["05_07"] if args.quick else [t for t in MOCAP_TRIALS if (cmu / f"{t}.amc").is_file()]
+    )
     rows = []
-    g = torch.Generator().manual_seed(0)
-    for tid in test_ids:
-        truth = load_amc(cmu / "05.asf", cmu / f"{tid}.amc").resample(fps).angles
-        if args.quick:
-            truth = truth[:300]
-        obs = truth + args.noise * torch.randn(truth.shape, generator=g)
-        missing = torch.rand(truth.shape[0], generator=g) < args.missing
-        obs[missing] = float("nan")
-        seen = ~missing
-        raw = float(((obs[seen] - truth[seen]) ** 2).mean().sqrt())
-        row: dict[str, Any] = {
-            "trial": tid,
-            "frames": int(truth.shape[0]),
-            "raw_rmse": round(raw, 4),
-        }
-        variants = {
-            "mixture": ("mixture", {}),
-            "constant_velocity": ("constant_velocity", {}),
-            # the same two with settings for fast mocap motion: resynchronised primitive
-            # labels, and 2.5x the constant-velocity noise
-            "mixture_resync": ("mixture", {"mixture_config": MixtureConfig(resync_distance=0.3)}),
-            # no pull towards the mean trajectory and wider noise: real instances deviate
-            # from the primitives' means (chosen on these trials: no separate validation)
-            "mixture_free": (
-                "mixture",
-                {"mixture_config": MixtureConfig(pull=0.0, min_noise_std=0.1)},
-            ),
-            "constant_velocity_wide": (
-                "constant_velocity",
-                {"cv_config": ConstantVelocityConfig(position_std=0.08, velocity_std=0.03)},
-            ),
-        }
-        for name, (dyn, extra) in variants.items():
-            res = Tracker(
-                model,
-                AngleLikelihood(args.noise),
-                n_particles=args.particles,
-                dynamics=dyn,
-                seed=0,
-                **extra,
-            ).track(obs, truth[0], progress=False)
-            est = res.angles[0]
-            row[f"{name}_rmse"] = round(float(((est - truth) ** 2).mean().sqrt()), 4)
-            row[f"{name}_rmse_missing_frames"] = round(
-                float(((est[missing] - truth[missing]) ** 2).mean().sqrt()), 4
-            )
-        rows.append(row)
-        print(f"  mocap {tid}: {row}", file=sys.stderr, flush=True)
+    primitives = {}
+    for fps in args.mocap_fps:
+        train = [load_amc(cmu / "05.asf", cmu / f"{i}.amc").resample(fps) for i in train_ids]
+        model = fit_clips(train)
+        primitives[str(fps)] = model.n_primitives
+        g = torch.Generator().manual_seed(0)
+        for tid in test_ids:
+            asf = cmu / f"{tid.split('_')[0]}.asf"
+            body = body_from_asf(asf)
+            truth = load_amc(asf, cmu / f"{tid}.amc").resample(fps).angles
+            if args.quick:
+                truth = truth[:300]
+            obs = truth + args.noise * torch.randn(truth.shape, generator=g)
+            missing = torch.rand(truth.shape[0], generator=g) < args.missing
+            obs[missing] = float("nan")
+            seen, every = ~missing, torch.ones_like(missing)
+            row: dict[str, Any] = {
+                "trial": tid,
+                "role": MOCAP_TRIALS.get(tid, "held-out"),
+                "fps": fps,
+                "frames": int(truth.shape[0]),
+                "missing_frames": int(missing.sum()),
+                "raw_seen": mocap_errors(torch.nan_to_num(obs), truth, seen, body),
+                "hold_last_missing": mocap_errors(hold_last(obs, truth[0]), truth, missing, body),
+            }
+            for name, (dyn, extra) in MOCAP_METHODS.items():
+                res = Tracker(
+                    model,
+                    AngleLikelihood(args.noise),
+                    n_particles=args.particles,
+                    dynamics=dyn,
+                    seed=0,
+                    **extra,
+                ).track(obs, truth[0], progress=False)
+                est = res.angles[0]
+                row[name] = {
+                    "all": mocap_errors(est, truth, every, body),
+                    "seen": mocap_errors(est, truth, seen, body),
+                    "missing": mocap_errors(est, truth, missing, body),
+                }
+            rows.append(row)
+            print(f"  mocap {tid} {fps} fps: {row}", file=sys.stderr, flush=True)
     return {
-        "fps": fps,
+        "fps": args.mocap_fps,
         "noise_rad": args.noise,
         "missing": args.missing,
         "train": train_ids,
-        "primitives": model.n_primitives,
+        "primitives": primitives,
+        "methods": {
+            k: [v[0], {a: repr(b) for a, b in v[1].items()}] for k, v in MOCAP_METHODS.items()
+        },
         "rows": rows,
     }
 
@@ -223,21 +340,31 @@ def markdown(result: dict[str, Any]) -> str:
         lines += [_row([r[k] for k in keys]) for r in v["rows"]]
         acc = v["segmentation_frame_accuracy_frontal"]
         lines += ["", f"Segmentation frame accuracy (frontal, mixture): {acc}", ""]
+        if "cv_particle_sweep" in v:
+            head = ["particles", "dynamics", "error (% arm)", "lost (%)", "first lost frame"]
+            lines += [_row(head), _row(["---"] * len(head))]
+            for r in v["cv_particle_sweep"]:
+                cells = [r["particles"], r["dynamics"], r["mean_error_pct_arm"]]
+                cells += [r["lost_frames_pct"], r["first_lost_frame"]]
+                lines.append(_row(cells))
+            ends = v["cv_particle_sweep"][0]["first_primitive_end"]
+            lines += ["", f"First primitive ends at frames {ends} (per seed, arm 0 or 1).", ""]
     if "mocap" in result and "rows" in result["mocap"]:
-        names = [
-            "mixture",
-            "constant_velocity",
-            "mixture_resync",
-            "mixture_free",
-            "constant_velocity_wide",
-        ]
-        head = ["trial", "frames", "raw RMSE (seen frames)"] + [f"{n} RMSE" for n in names]
-        lines += [_row(head), _row(["---"] * len(head))]
-        for r in result["mocap"]["rows"]:
-            cells = [r["trial"], r["frames"], r["raw_rmse"]]
-            cells += [f"{r[n + '_rmse']} ({r[n + '_rmse_missing_frames']})" for n in names]
-            lines.append(_row(cells))
-        lines += ["", "RMSE in radians over all frames (in brackets: over the missing frames)."]
+        names = list(MOCAP_METHODS)
+        head = ["trial", "fps", "raw obs (seen)", "hold last (missing)"] + names
+        for unit, key in (("cm", "cm"), ("rad", "rmse")):
+            lines += [_row(head), _row(["---"] * len(head))]
+            for r in result["mocap"]["rows"]:
+                cells = [f"{r['trial']} ({r['role']})", r["fps"]]
+                cells += [r["raw_seen"][key], r["hold_last_missing"][key]]
+                cells += [f"{r[n]['all'][key]} ({r[n]['missing'][key]})" for n in names]
+                lines.append(_row(cells))
+            what = (
+                "Mean elbow and wrist error in cm (forward kinematics, subject's skeleton)"
+                if unit == "cm"
+                else "Joint-angle RMSE in radians (wrapped, nearer Euler branch)"
+            )
+            lines += ["", f"{what} over all frames (in brackets: the missing frames).", ""]
     return "\n".join(lines)
 
 
@@ -255,9 +382,18 @@ def main() -> None:
         "--model", default=None, help="load (or, if missing, save) the synthetic model here"
     )
     ap.add_argument("--cmu", default=str(REPO.parent / "shared" / "data" / "cmu"))
-    ap.add_argument("--mocap-fps", type=float, default=30.0)
+    ap.add_argument("--mocap-fps", type=float, nargs="+", default=[30.0])
     ap.add_argument("--noise", type=float, default=0.1, help="mocap noise std, radians")
     ap.add_argument("--missing", type=float, default=0.3, help="share of mocap frames removed")
+    ap.add_argument(
+        "--cv-sweep",
+        type=int,
+        nargs="*",
+        default=None,
+        help="also track frontal videos with constant velocity and the mixture at these "
+        "particle counts",
+    )
+    ap.add_argument("--cv-sweep-seeds", type=int, default=3, help="seeds in the sweep")
     ap.add_argument("--skip-video", action="store_true")
     ap.add_argument("--skip-mocap", action="store_true")
     ap.add_argument("--threads", type=int, default=None)

@@ -5,9 +5,17 @@ import math
 import pytest
 import torch
 
+from torchballet.body.kinematics import forward_kinematics
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
-from torchballet.likelihood.angles import AngleLikelihood, angle_log_likelihood
+from torchballet.likelihood.angles import (
+    AngleLikelihood,
+    aligned_mean,
+    angle_log_likelihood,
+    angle_residual,
+    euler_alias,
+    wrap_angle,
+)
 from torchballet.track.tracker import Tracker
 
 
@@ -106,3 +114,131 @@ def test_per_arm_terms_sum_to_total() -> None:
     assert per.shape == (2, 6, 2)
     assert torch.allclose(per.sum(-1), lik.log_likelihood(angles, obs), atol=1e-4)
     assert torch.equal(per[1, :, 0], torch.zeros(6))
+
+
+# --- periodicity: wrapped residuals, the Euler alias, the branch-consistent mean ---
+
+
+def test_wrap_angle_range_and_identity() -> None:
+    x = torch.linspace(-20, 20, 401, dtype=torch.float64)
+    w = wrap_angle(x)
+    assert bool((w > -math.pi).all()) and bool((w <= math.pi).all())
+    k = (x - w) / (2 * math.pi)
+    assert torch.allclose(k, k.round(), atol=1e-9)
+    assert wrap_angle(torch.tensor(-math.pi, dtype=torch.float64)) == pytest.approx(math.pi)
+    assert torch.isnan(wrap_angle(torch.tensor(float("nan"))))
+
+
+def test_observation_a_turn_away_scores_the_same(seed: int) -> None:
+    # CMU tracks are continuous and leave (-pi, pi]; a full turn is the same pose
+    g = torch.Generator().manual_seed(seed)
+    angles = torch.randn(2, 7, 2, 4, generator=g)
+    obs = angles[:, 0] + 0.05 * torch.randn(2, 2, 4, generator=g)
+    turns = torch.randint(-2, 3, (2, 2, 4), generator=g).float()
+    turns[0, 0, 0] = 1.0  # at least one shifted joint
+    lik = AngleLikelihood(0.1)
+    ll = lik.log_likelihood(angles, obs)
+    ll_turned = lik.log_likelihood(angles, obs + 2 * math.pi * turns)
+    assert torch.allclose(ll, ll_turned, atol=1e-3)
+    plain = AngleLikelihood(0.1, wrap=False).log_likelihood(angles, obs + 2 * math.pi * turns)
+    assert bool((plain[0] < ll[0] - 100).all())  # the old behaviour: a turn = far away
+
+
+def test_euler_alias_is_the_same_pose(seed: int) -> None:
+    g = torch.Generator().manual_seed(seed)
+    angles = 6 * (torch.rand(50, 2, 4, generator=g) - 0.5)
+    alias = euler_alias(angles)
+    assert torch.allclose(forward_kinematics(angles), forward_kinematics(alias), atol=1e-5)
+    # the alias of the alias is the original pose, modulo full turns
+    assert angle_residual(euler_alias(alias), angles).abs().max() < 1e-5
+    assert torch.equal(alias[..., 3], angles[..., 3])  # the elbow has one representation
+
+
+def test_euler_alias_likelihood_scores_the_alias_as_the_observation(seed: int) -> None:
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.randn(1, 2, 4, generator=g)
+    parts = torch.stack([obs[0], euler_alias(obs[0]), obs[0] + 0.3], 0).unsqueeze(0)  # (1,3,2,4)
+    ll = AngleLikelihood(0.1, euler_alias=True).log_likelihood(parts, obs)
+    assert ll[0, 0] == pytest.approx(float(ll[0, 1]), abs=1e-3)
+    assert ll[0, 2] < ll[0, 0] - 10
+    plain = AngleLikelihood(0.1).log_likelihood(parts, obs)
+    assert plain[0, 1] < plain[0, 0] - 10  # without the option the alias is far
+
+
+def test_angle_residual_nan_and_branch() -> None:
+    ref = torch.tensor([[0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0, 1.0]])
+    r = angle_residual(ref + 2 * math.pi, ref)
+    assert torch.allclose(r[0], torch.zeros(4), atol=1e-5)
+    assert torch.isnan(r[1, 0]) and torch.allclose(r[1, 1:], torch.zeros(3), atol=1e-5)
+    r_alias = angle_residual(euler_alias(ref[:1]), ref[:1], euler_alias=True)
+    assert torch.allclose(r_alias, torch.zeros(1, 4), atol=1e-5)
+    assert torch.equal(angle_residual(ref + 7.0, ref, wrap=False)[0], torch.full((4,), 7.0))
+
+
+def test_aligned_mean_averages_on_one_branch() -> None:
+    base = torch.tensor([0.3, -0.2, 2.0, 0.5])
+    # two particles showing the same pose, one a turn away on every joint
+    parts = torch.stack([base, base - 2 * math.pi]).view(1, 2, 1, 4).expand(1, 2, 2, 4)
+    w = torch.full((1, 2), 0.5)
+    plain = torch.einsum("bp,bpaj->baj", w, parts)
+    assert torch.allclose(plain[0, 0], base - math.pi)  # a pose neither particle shows
+    m = aligned_mean(parts, w, base.expand(1, 2, 4))
+    assert torch.allclose(m[0, 0], base, atol=1e-5)
+    m_arms = aligned_mean(
+        parts, w.unsqueeze(-1).expand(1, 2, 2), base.expand(1, 2, 4) - 2 * math.pi
+    )
+    assert torch.allclose(m_arms[0, 1], base - 2 * math.pi, atol=1e-5)  # the reference's branch
+    assert torch.allclose(aligned_mean(parts, w, base.expand(1, 2, 4), wrap=False), plain)
+    lik = AngleLikelihood(0.1)
+    assert torch.equal(lik.posterior_mean(parts, w, base.expand(1, 2, 4)), m)
+
+
+def test_gradcheck_wrapped_and_alias() -> None:
+    g = torch.Generator().manual_seed(3)
+    angles = torch.randn(1, 3, 2, 4, dtype=torch.float64, generator=g, requires_grad=True)
+    obs = torch.randn(1, 2, 4, dtype=torch.float64, generator=g) + 2 * math.pi
+    obs[0, 1, 2] = float("nan")
+    std = torch.tensor(0.7, dtype=torch.float64)
+    for alias in (False, True):
+        assert torch.autograd.gradcheck(
+            lambda a, al=alias: angle_log_likelihood(a, obs, std, euler_alias=al), (angles,)
+        )
+
+
+def test_bad_input_periodic() -> None:
+    with pytest.raises(ConfigError, match="wrap"):
+        AngleLikelihood(0.1, wrap=False, euler_alias=True)
+    with pytest.raises(ShapeError, match="weights"):
+        aligned_mean(torch.zeros(1, 3, 2, 4), torch.ones(1, 4), torch.zeros(1, 2, 4))
+    with pytest.raises(ShapeError, match="reference"):
+        aligned_mean(torch.zeros(1, 3, 2, 4), torch.ones(1, 3), torch.zeros(2, 4))
+    with pytest.raises(ShapeError, match="angles"):
+        euler_alias(torch.zeros(2, 3))
+
+
+def test_tracker_follows_a_track_one_turn_away(seed: int) -> None:
+    # The pose starts a full turn away from its observations (as CMU tracks that
+    # left (-pi, pi] do): with the wrapped likelihood the filter follows the pose;
+    # the plain difference (the old likelihood) keeps it lost for the whole clip.
+    m = wave_model()
+    t = torch.arange(60, dtype=torch.float32)
+    truth = torch.stack(
+        [0.5 * torch.sin(t / 8), 0.3 * torch.cos(t / 10), 0.2 * t / 60, 0.8 + 0 * t], 1
+    )
+    truth = truth.unsqueeze(1).expand(60, 2, 4)
+    g = torch.Generator().manual_seed(seed)
+    obs = truth + 0.05 * torch.randn(truth.shape, generator=g)
+    init = truth[0].clone()
+    init[:, 2] += 2 * math.pi
+    errs = {}
+    for wrap in (True, False):
+        res = Tracker(
+            m,
+            AngleLikelihood(0.05, wrap=wrap),
+            n_particles=128,
+            dynamics="constant_velocity",
+            seed=seed,
+        ).track(obs, init)
+        errs[wrap] = float(angle_residual(res.angles[0, 10:], truth[10:]).pow(2).mean().sqrt())
+    assert errs[True] < 0.1, errs
+    assert errs[False] > 0.5, errs

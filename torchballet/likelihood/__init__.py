@@ -1,6 +1,13 @@
 """Likelihoods: image edges, texture, distortion factor, and joint-angle observations."""
 
-from torchballet.likelihood.angles import AngleLikelihood, angle_log_likelihood
+from torchballet.likelihood.angles import (
+    AngleLikelihood,
+    aligned_mean,
+    angle_log_likelihood,
+    angle_residual,
+    euler_alias,
+    wrap_angle,
+)
 from torchballet.likelihood.distortion import apply_distortion, distortion_factor
 from torchballet.likelihood.edges import SegmentSet, canny_edges, detect_segments
 from torchballet.likelihood.image import (
@@ -26,6 +33,10 @@ from torchballet.likelihood.texture import (
 __all__ = [
     "AngleLikelihood",
     "angle_log_likelihood",
+    "angle_residual",
+    "aligned_mean",
+    "euler_alias",
+    "wrap_angle",
     "ImageLikelihood",
     "ImageLikelihoodConfig",
     "LikelihoodTerms",

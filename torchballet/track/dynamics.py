@@ -103,6 +103,28 @@ class MixtureConfig:
     relocate_fraction: float = 0.05
     jump_prior: float | None = None
 
+    @classmethod
+    def for_mocap(cls) -> MixtureConfig:
+        """Settings for filtering noisy joint-angle mocap (``AngleLikelihood``).
+
+        Real dance instances deviate from the learned means and move fast for 30 fps
+        (0.16-0.25 rad per joint and frame at the 90th percentile), so: no pull
+        towards the mean trajectory, 30% of particle-arms random-walking 0.2 rad per
+        frame, 10% relocated each frame, 3% jumps. Chosen on CMU 05_07 only (see
+        ``scripts/eval_track.py --skip-video``; 05_08 and 86_01 are held out).
+
+        Returns:
+            the preset.
+        """
+        return cls(
+            pull=0.0,
+            min_noise_std=0.05,
+            free_fraction=0.3,
+            free_std=0.2,
+            relocate_fraction=0.1,
+            jump_fraction=0.03,
+        )
+
     def __post_init__(self) -> None:
         for name in (
             "pull",

@@ -329,7 +329,11 @@ class Tracker:
 
             bar = tqdm(total=n_frames, desc="tracking", unit="frame")
 
-        angles_out, probs_out, ess_out, degen_out = [], [], [], []
+        angles_out: list[torch.Tensor] = []
+        probs_out: list[torch.Tensor] = []
+        ess_out: list[torch.Tensor] = []
+        degen_out: list[torch.Tensor] = []
+        mean_fn = getattr(lik, "posterior_mean", None)
         state: Any = None
         lw = torch.empty(0)
         log_evidence = torch.zeros(0)
@@ -377,7 +381,14 @@ class Tracker:
             w = res.log_weights.exp().to(torch.float32)  # (B, P) or (B, P, A)
             if w.dim() == 2:
                 w = w.unsqueeze(-1).expand(b, p, 2)
-            angles_out.append(torch.einsum("bpa,bpaj->baj", w, dyn.angles(res.state).float()))
+            particles = dyn.angles(res.state).float()
+            if callable(mean_fn):
+                # The likelihood knows the angles' topology (wrap, Euler branches):
+                # average on the branch of the previous estimate.
+                prev = angles_out[-1] if angles_out else init.float()
+                angles_out.append(mean_fn(particles, w, prev))
+            else:
+                angles_out.append(torch.einsum("bpa,bpaj->baj", w, particles))
             if isinstance(dyn, MixtureDynamics):
                 prim = dyn.primitive(res.state).transpose(1, 2)  # (B, A, P)
                 pr = torch.zeros(b, 2, k).scatter_add_(2, prim, w.transpose(1, 2).contiguous())
