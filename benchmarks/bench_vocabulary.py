@@ -8,10 +8,19 @@ same run a plain exhaustive baseline
 (every segmentation of every sentence, keeping only substring-free ones, no
 bounds) is timed on the same inputs under a time cap.
 
+"Real" rows use the symbol sentences that ``symbolize`` (FCM seeded 0, one torch
+thread) makes from both arms of ``synthetic_ballet(n, fps=25, seed)`` and from the
+CMU subject 05 trials resampled to 25 fps (skipped with a reason when
+``../shared/data/cmu`` is absent).  Each gives the default screened search
+(``mdl_vocabulary(s)``, no limits: the call ``fit`` makes), the one-letter and
+whole-sentence description lengths and, with ``--reference S``, the exact search
+(``screening=False``) run for ``S`` seconds in the same invocation.
+
 Prints one JSON document to stdout.
 
-    python benchmarks/bench_vocabulary.py            # full grid
-    python benchmarks/bench_vocabulary.py --quick    # short run
+    python benchmarks/bench_vocabulary.py                  # full grid
+    python benchmarks/bench_vocabulary.py --quick          # short run (< 1 min)
+    python benchmarks/bench_vocabulary.py --reference 120  # + long exact references
 """
 
 from __future__ import annotations
@@ -122,6 +131,72 @@ def greedy_baseline(sentences: list[str]) -> float:
     return round(search.best_cost, 4)
 
 
+def ballet_sentences(n_sequences: int, seed: int) -> list[str]:
+    """Symbol sentences of both arms of a seeded synthetic ballet."""
+    import torch
+
+    from torchballet.data.synthetic import synthetic_ballet
+    from torchballet.learn.quantize import symbolize
+
+    clips = synthetic_ballet(n_sequences, fps=25.0, seed=seed)
+    seqs = [c.angles[:, a] for c in clips for a in range(2)]
+    return symbolize(seqs, generator=torch.Generator().manual_seed(0)).sentences
+
+
+def cmu05_sentences() -> tuple[list[str] | None, str]:
+    """Symbol sentences of the CMU subject 05 trials at 25 fps, or (None, reason)."""
+    import torch
+
+    from torchballet.data import load_amc
+    from torchballet.learn.quantize import symbolize
+
+    cmu = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
+    trials = sorted(cmu.glob("05_*.amc"))
+    if not (cmu / "05.asf").exists() or not trials:
+        return None, f"no CMU subject 05 files under {cmu}"
+    clips = [load_amc(cmu / "05.asf", t).resample(25.0) for t in trials]
+    seqs = [c.angles[:, a] for c in clips for a in range(2)]
+    return symbolize(seqs, generator=torch.Generator().manual_seed(0)).sentences, ""
+
+
+def real_row(name: str, sentences: list[str], reference: float | None) -> dict[str, object]:
+    """Default screened search on real sentences, against one-letter / sentence / exact DL."""
+    t0 = time.perf_counter()
+    voc = mdl_vocabulary(sentences)
+    dt = time.perf_counter() - t0
+    one = description_length([list(x) for x in sentences])
+    row: dict[str, object] = {
+        "input": name,
+        "sentences": len(sentences),
+        "letters": sum(map(len, sentences)),
+        "symbols": len(set("".join(sentences))),
+        "screened": {
+            "seconds": round(dt, 4),
+            "description_length": round(voc.description_length, 4),
+            "n_words": len(voc.words),
+            "longest_word": max(map(len, voc.words)),
+            "nodes": voc.nodes,
+            "complete": voc.complete,
+        },
+        "one_letter_description_length": round(one, 4),
+        "screened_over_one_letter": round(voc.description_length / one, 4),
+        "whole_sentences_description_length": round(
+            description_length([[x] for x in sentences]), 4
+        ),
+    }
+    if reference is not None:
+        t0 = time.perf_counter()
+        ref = mdl_vocabulary(sentences, screening=False, time_limit=reference)
+        row["reference_exact"] = {
+            "time_limit_s": reference,
+            "seconds": round(time.perf_counter() - t0, 4),
+            "description_length": round(ref.description_length, 4),
+            "n_words": len(ref.words),
+            "complete": ref.complete,
+        }
+    return row
+
+
 def run_case(sentences: list[str], screening: bool, time_limit: float) -> dict[str, object]:
     t0 = time.perf_counter()
     voc = mdl_vocabulary(sentences, screening=screening, time_limit=time_limit)
@@ -142,7 +217,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--time-limit", type=float, default=None, help="cap per search (s)")
     ap.add_argument("--baseline-cap", type=float, default=None, help="cap per baseline (s)")
+    ap.add_argument(
+        "--reference", type=float, default=None, help="also run the exact search this long (s)"
+    )
+    ap.add_argument("--no-real", action="store_true", help="skip the real-sentence rows")
     args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)
     if args.quick:
         n_sents, alphabets = [5, 10], [8, 21]
         limit = args.time_limit or 2.0
@@ -193,6 +275,27 @@ def main() -> None:
             }
             results.append(row)
             print(json.dumps(row), file=sys.stderr, flush=True)
+    real: list[dict[str, object]] = []
+    real_skipped: list[str] = []
+    if not args.no_real:
+        sizes = (
+            [(1000, 4), (1000, 10)]
+            if args.quick
+            else [(seed, n) for seed in (1000, 1001, 1002) for n in (5, 10, 20)]
+        )
+        for seed, n in sizes:
+            row = real_row(
+                f"synthetic_ballet(n={n}, seed={seed})", ballet_sentences(n, seed), args.reference
+            )
+            real.append(row)
+            print(json.dumps(row), file=sys.stderr, flush=True)
+        cmu, why = cmu05_sentences()
+        if cmu is None:
+            real_skipped.append(f"cmu05: {why}")
+        else:
+            row = real_row("cmu 05_02..05_08 at 25 fps", cmu, args.reference)
+            real.append(row)
+            print(json.dumps(row), file=sys.stderr, flush=True)
     doc = {
         "benchmark": "mdl_vocabulary",
         "python": platform.python_version(),
@@ -203,6 +306,8 @@ def main() -> None:
         "baseline_time_cap_s": cap,
         "note": "complete=false: the time limit stopped the search (best found so far).",
         "results": results,
+        "real": real,
+        "real_skipped": real_skipped,
     }
     print(json.dumps(doc, indent=1))
 

@@ -298,3 +298,180 @@ def test_screening_never_worse_than_greedy(seed):
         screened = mdl_vocabulary(sents, screening=True)
         check_result(screened, sents)
         assert screened.description_length <= greedy.best_cost + 1e-9
+
+
+# ---------------------------------------------------------------- screened heuristic at scale
+
+# The sentences that ``symbolize`` (FCM seeded 0) makes from both arms of
+# ``synthetic_ballet(4, fps=25.0, seed=1000)``: 8 sentences, 436 letters, 21 symbols.
+# Kept literal: symbolising takes tens of seconds, far too slow for a unit test.
+BALLET_4 = [
+    "abcdefedcbgbcdefhijklmagabcdefnopqrstjklmagabcdehijulmag",
+    "gbcdedcbabcdefhijklmagbcdefnopqrstjklmagbcdfhijulmbg",
+    "gabcdehijujitsqrqstijkjtsqrstjkjihenopqrqstjkjtsqrqponfnopqr",
+    "gabcdehijujtsqstijujitsqrstjujihenopqpstijujitsrqponenopr",
+    "gabcdefhijkjlmagbcdedcbagabcdehijulmabcdehijklmagabcdef",
+    "abcdehijulmabcdefedcbabcdehijklmabcdefhijujlmgbcdef",
+    "gbcdenopqponfnopqrqponfhijulmabcdefedcbgbcdfhijklma",
+    "gbcdfnopqrqponenopqrqponfhijulmagbcdedcbabcdefhijklmag",
+]
+
+
+def one_letter_dl(sentences: list[str]) -> float:
+    return description_length([list(s) for s in sentences])
+
+
+def test_screened_ballet_sentences_beat_one_letter():
+    voc = mdl_vocabulary(BALLET_4, screening=True)
+    check_result(voc, BALLET_4)
+    # 1898 bits for the one-letter vocabulary; the guided dive finds about 650.
+    assert voc.description_length < 0.5 * one_letter_dl(BALLET_4)
+    assert max(len(w) for w in voc.words) >= 4
+
+
+def test_screened_is_deterministic():
+    a = mdl_vocabulary(BALLET_4, screening=True)
+    b = mdl_vocabulary(list(BALLET_4), screening=True)
+    assert (a.words, a.parses, a.nodes, a.complete) == (b.words, b.parses, b.nodes, b.complete)
+
+
+def markov_sentences(rng: random.Random, n_sent: int, length: int, n_alpha: int) -> list[str]:
+    """Paths on a random sparse symbol graph (like pose sequences): long repeats, many contexts."""
+    alpha = "abcdefghijklmnopqrstuvwxyz"[:n_alpha]
+    succ = {a: rng.sample([b for b in alpha if b != a], 3) for a in alpha}
+    out = []
+    for _ in range(n_sent):
+        c = rng.choice(alpha)
+        s = c
+        while len(s) < length:
+            c = rng.choice(succ[c])
+            s += c
+        out.append(s)
+    return out
+
+
+@pytest.mark.parametrize("n_sent", [4, 24])
+def test_screened_valid_and_never_worse_than_one_letter_on_graph_paths(seed, n_sent):
+    # 24 sentences x 50 letters is past the dive's size limit (segment and repair
+    # only); 4 x 50 runs the guided dive and the branch and bound.  Random paths
+    # have few long repeats, so the one-letter vocabulary may well be the best.
+    rng = random.Random(6000 + seed)
+    sents = markov_sentences(rng, n_sent, 50, 12)
+    voc = mdl_vocabulary(sents, screening=True)
+    check_result(voc, sents)
+    assert voc.description_length <= one_letter_dl(sents) + 1e-9
+
+
+def test_screened_respects_node_limit():
+    voc = mdl_vocabulary(BALLET_4, screening=True, node_limit=5)
+    check_result(voc, BALLET_4)
+    assert voc.nodes <= 6
+    assert not voc.complete
+
+
+def test_repair_makes_any_segmentation_valid(seed):
+    from torchballet.learn.vocabulary import _repair
+
+    rng = random.Random(7000 + seed)
+    for _ in range(100):
+        sents = random_instance(rng, max_len=12, max_sent=4)
+        parses = []
+        for s in sents:
+            cuts = (
+                sorted(rng.sample(range(1, len(s)), rng.randint(0, len(s) - 1)))
+                if len(s) > 1
+                else []
+            )
+            bounds = [0, *cuts, len(s)]
+            parses.append([s[a:b] for a, b in zip(bounds, bounds[1:])])
+        fixed = _repair(parses)
+        words = {w for p in fixed for w in p}
+        assert substring_free(words)
+        assert ["".join(p) for p in fixed] == sents
+        assert [parse_sentence(s, sorted(words)) for s in sents] == fixed
+
+
+def test_segment_and_repair_is_valid_and_screened(seed):
+    from torchballet.learn.vocabulary import _Search
+
+    rng = random.Random(8000 + seed)
+    for _ in range(5):
+        sents = markov_sentences(rng, 6, 30, 8)
+        search = _Search(sents, True, None)
+        parses = search.segment_and_repair()
+        words = {w for p in parses for w in p}
+        assert is_valid_vocabulary(sorted(words), sents)
+        assert all(len(w) == 1 or search.occ_total[w] >= 2 for w in words)
+        assert description_length(parses) <= one_letter_dl(sents) + 1e-9
+
+
+def _bound_inputs(search, words, stretches):
+    occs = []
+    for sid, lo, hi in stretches:
+        s = search.sentences[sid]
+        occ = []
+        for v in words:
+            a = s.find(v, lo, hi)
+            while a >= 0:
+                occ.append((a, a + len(v), v))
+                a = s.find(v, a + 1, hi)
+        occs.append(sorted(occ))
+    upper = {v: 1 for v in words}
+    for occ in occs:
+        for _, _, v in occ:
+            upper[v] += 1
+    return occs, upper
+
+
+def test_vectorised_dp_bound_equals_python_dp_bound(seed):
+    """The numpy DP of the screened search, run over all pieces, is the exact search's DP."""
+    from torchballet.learn.vocabulary import _Search
+
+    rng = random.Random(9000 + seed)
+    n_finite = 0
+    for _ in range(40):
+        sents = grammar_instance(rng, 3, 6)
+        search = _Search(sents, True, None)
+        subs = sorted(
+            {s[i:j] for s in sents for i in range(len(s)) for j in range(i + 1, len(s) + 1)}
+        )
+        words: list[str] = []
+        for w in rng.sample(subs, min(rng.randint(0, 2), len(subs))):
+            if all(w not in v and v not in w for v in words):
+                words.append(w)
+        banned = frozenset(
+            w[i:j] for w in words for i in range(len(w)) for j in range(i + 1, len(w) + 1)
+        )
+        stretches = []
+        for sid, s in enumerate(sents):
+            lo = rng.randint(0, len(s) - 1)
+            stretches.append((sid, lo, rng.randint(lo + 1, len(s))))
+        occs, upper = _bound_inputs(search, words, stretches)
+        counts = {v: rng.randint(0, 2) for v in words}
+        lex = sum(map(len, words))
+        m0 = rng.uniform(1.0, 30.0)
+        vals = search._dp_values(banned, stretches, occs, upper)
+        want, _ = search._dp_bound(m0, counts, upper, lex, vals, Counter())
+        tables = search._np_tables(banned, stretches, occs, upper, False)
+        got, got_uses = search._np_pass(m0, counts, upper, lex, tables)
+        if math.isinf(want):
+            assert math.isinf(got)
+        else:
+            # (the number of uses may differ between tied parses)
+            assert got == pytest.approx(want, abs=1e-9)
+            assert got_uses >= len(stretches)
+            n_finite += 1
+    assert n_finite >= 8  # about half the random stretches have no relaxed parse
+
+
+def test_exact_mode_incumbent_is_the_sentences_when_nothing_better_is_found():
+    # Long distinct sentences: with 5 nodes the exact search cannot prove anything,
+    # but the whole-sentence vocabulary (valid, no sentence contains another) is
+    # the incumbent, so the result is at least that good.
+    rng = random.Random(12)
+    sents = markov_sentences(rng, 12, 40, 10)
+    assert substring_free(set(sents))
+    voc = mdl_vocabulary(sents, screening=False, node_limit=5)
+    check_result(voc, sents)
+    assert voc.description_length <= description_length([[s] for s in sents]) + 1e-9
+    assert voc.description_length < 0.5 * one_letter_dl(sents)

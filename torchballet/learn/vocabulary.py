@@ -70,14 +70,41 @@ Screening
 at least twice in the sentences (occurrences may overlap), unless it is *needed*:
 it covers a symbol occurrence that no repeated substring of two or more symbols
 covers.  Where nothing screened fits at a stretch end, the once-occurring words
-there are allowed too, so a result always exists.  Screening is a heuristic, not a
-safe pruning: on random tiny instances (alphabet 2-3, 1-4 sentences of length
-1-7) it missed the optimum in 175 of 1200 cases (15 %), typically where a
-once-used long word pays for itself.  A screened search starts from the
-result of a greedy descent without screening (first option at every node, at
-most ``_GREEDY_NODES`` nodes), so it is never worse than that.  With
-``screening=False`` a short screened search (at most 2000 nodes, or half the
-time limit) only supplies the first incumbent, which keeps the result exact.
+there are allowed too, so a result always exists.  The screened mode is a
+heuristic with a bounded amount of work, not a safe pruning and not an
+exhaustive search (on random tiny instances the screened tree alone missed the
+optimum in 15 % of the cases):
+
+1. **Segment and repair** (always completes, ``O(letters x longest repeat)`` per
+   round): every sentence is segmented by a Viterbi DP into repeated substrings
+   and letters at the per-use cost ``|w| / c + log2(M / c)`` (``c``: occurrences,
+   then the uses of the previous round; 8 rounds), and :func:`_repair` splits words
+   at the longest other word they contain until the set is substring-free.  A
+   split keeps every parse valid, so the result is always a valid vocabulary of
+   screened words; it is the incumbent.  It tends to end near the one-letter
+   vocabulary plus a few frequent bigrams (one short word inside many long ones
+   splits them all).
+2. **Guided dive** of the branch and bound: at every node the best-bound child
+   among the first ``_DIVE_K`` options in value order, backtracking only when all
+   of them fail, then best-bound branch and bound on what is left of a node
+   budget of ``_DIVE_WORK / letters`` (between ``_DIVE_MIN`` and ``_DIVE_MAX``).
+   The DP bound of the screened search runs vectorised (numpy) over the screened
+   pieces only (substrings occurring at least twice, and letters; all pieces
+   where those cannot cover a stretch).  Where that budget is below the expected
+   dive depth (``_DIVE_K`` nodes per ``_DIVE_WORD`` letters) the dive is skipped:
+   at about 1,000 letters (the paper's 20 sentences) dives dead-end and thrash,
+   so the result there is the segment-and-repair vocabulary.  ``complete`` is
+   ``True`` only when the screened tree was exhausted within the budget; its
+   pruning uses the screened-pieces bound, which is not a lower bound on
+   vocabularies with once-occurring words, so even then the result can miss
+   the best screened vocabulary (CMU 05: 825.3 here, 816.1 with the bound over
+   all pieces).
+
+With ``screening=False`` the screened heuristic and the whole-sentence vocabulary
+(valid when no sentence contains another) only supply the first incumbent, which
+keeps the result exact; at the paper's scale the sentences themselves are a far
+better incumbent than any short search finds (the lexicon costs one unit per
+letter, the code about log2(M / c) bits per use).
 """
 
 from __future__ import annotations
@@ -88,6 +115,8 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
+
+import numpy as np
 
 from torchballet.errors import ConfigError, ValueRangeError
 
@@ -100,9 +129,12 @@ __all__ = [
 ]
 
 _EPS = 1e-9
-_WARM_NODES = 2000  # node budget of the screened warm start of the exact search
-_DIVE_NODES = 500  # node budget of each limited-discrepancy dive
-_GREEDY_NODES = 200  # node budget of the greedy descent before a screened search
+_DIVE_NODES = 500  # node budget of each limited-discrepancy dive of the exact search
+_DIVE_K = 3  # screened dive: best-bound child among the next 3 options
+_DIVE_WORK = 80_000  # screened dive: node budget times letters
+_DIVE_MIN, _DIVE_MAX = 50, 600  # screened dive: node budget range
+_DIVE_WORD = 10  # screened dive: expected letters per word (depth estimate)
+_GREEDY_NODES = 200  # node budget of the greedy descent (kept for the benchmark)
 _SPLIT_USES = 3  # exact search: split on a DP piece used at least this often
 
 
@@ -117,7 +149,8 @@ class Vocabulary:
         nodes: number of search nodes expanded (a measure of the work done).
         complete: ``True`` when the search ran to the end (no node or time limit
             hit): then, without screening, ``description_length`` is the global
-            optimum.
+            optimum; with screening, ``True`` only when the screened search tree
+            was exhausted (under its heuristic bound) within its own node budget.
     """
 
     words: list[str]
@@ -206,6 +239,30 @@ def is_valid_vocabulary(words: Sequence[str], sentences: Sequence[str]) -> bool:
     return all(parse_sentence(s, words) is not None for s in sentences)
 
 
+def _repair(parses: list[list[str]]) -> list[list[str]]:
+    """Split words until no word is a substring of another (parses stay valid)."""
+    parses = [list(p) for p in parses]
+    while True:
+        words = {w for p in parses for w in p}
+        split: dict[str, list[str]] = {}
+        for b in words:
+            n = len(b)
+            hit = None
+            for ln in range(n - 1, 0, -1):
+                for i in range(n - ln + 1):
+                    if b[i : i + ln] in words:
+                        hit = (i, ln)
+                        break
+                if hit:
+                    break
+            if hit:
+                i, ln = hit
+                split[b] = [x for x in (b[:i], b[i : i + ln], b[i + ln :]) if x]
+        if not split:
+            return parses
+        parses = [[x for w in p for x in split.get(w, [w])] for p in parses]
+
+
 def _check_sentences(sentences: object) -> list[str]:
     if isinstance(sentences, str) or not isinstance(sentences, (list, tuple)):
         raise ConfigError(f"sentences must be a list of str, got {type(sentences).__name__}")
@@ -286,13 +343,38 @@ class _Search:
             [[self.word_id[s[j:i]] for i in range(j + 1, len(s) + 1)] for j in range(len(s))]
             for s in sentences
         ]
+        # The same ids as arrays for the vectorised DP of the screened search:
+        # sub_np[sid][p, l - 1] = id of s[p:p + l] (-1 past the end).
+        width = max(len(s) for s in sentences)
+        self.sub_np: list[np.ndarray] = []
+        for rows in self.sub_ids:
+            tab = np.full((len(rows), width), -1, dtype=np.int64)
+            for p, row in enumerate(rows):
+                tab[p, : len(row)] = row
+            self.sub_np.append(tab)
+        self.id_len_np = np.asarray(self.id_len, dtype=np.float64)
         # log2 table for occurrence counts (at most the number of letters).
         n_max = max(len(s) for s in sentences) + 1
         self._log2: list[float] = [0.0] + [
             math.log2(u) for u in range(1, 2 * n_max * len(sentences) + 2)
         ]
+        # cap[sid][p]: the longest piece from p that the screened DP uses (the longest
+        # repeated substring starting there, at least one letter).
+        self.cap: list[list[int]] | None = None
         self.allowed: set[str] | None = None
         if screening:
+            self.cap = []
+            for s in sentences:
+                n = len(s)
+                row = []
+                for p in range(n):
+                    ln = 1
+                    while p + ln < n and occ[s[p : p + ln + 1]] >= 2:
+                        ln += 1
+                    row.append(ln)
+                self.cap.append(row)
+            self.cap_np = [np.asarray(r, dtype=np.int64) for r in self.cap]
+            self.cap_max = max(max(r) for r in self.cap)
             # A symbol occurrence is "needed" when no repeated substring of two or
             # more symbols covers it; once-occurring words covering it are kept.
             allowed = {w for w, c in occ.items() if c >= 2}
@@ -322,6 +404,18 @@ class _Search:
                 if cost < self.best_cost:
                     self.best_cost, self.best_words = cost, list(incumbent)
                     self.best_m = sum(len(p) for p in ok)
+
+    def offer(self, words: Sequence[str]) -> None:
+        """Make ``words`` the incumbent if it is a valid vocabulary and better."""
+        words = list(dict.fromkeys(words))
+        parses = [parse_sentence(s, words) for s in self.sentences]
+        if any(p is None for p in parses) or not _substring_free(words):
+            return
+        ok = [p for p in parses if p is not None]
+        cost = description_length(ok)
+        if cost < self.best_cost - _EPS:
+            self.best_cost, self.best_words = cost, words
+            self.best_m = sum(len(p) for p in ok)
 
     def run(self) -> None:
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
@@ -360,6 +454,83 @@ class _Search:
             child = self._with_word(node, w)
             if child is not None:
                 stack.append((child, 0))
+
+    def dive(self, node: _Node, k: int, end: int) -> bool:
+        """Depth-first dive: at every node the best-bound child among the next ``k`` options.
+
+        Options are tried ``k`` at a time in value order; the children of a batch
+        are visited best lower bound first, and the next batch is tried only when
+        all of them fail (backtracking).  Stops at the first leaf (returns
+        ``True``; the leaf became the incumbent if it is better) or when
+        ``self.nodes`` reaches ``end``.
+        """
+        leaves = self.leaves
+        opts = node.options
+        for start in range(0, len(opts), k):
+            children = []
+            for w in opts[start : start + k]:
+                child = self._with_word(node, w)
+                if self.leaves > leaves:
+                    return True
+                if child is not None:
+                    children.append(child)
+            children.sort(key=lambda c: c.lower_bound)
+            for child in children:
+                if self.dive(child, k, end):
+                    return True
+                if self.nodes >= end or self.stopped:
+                    return False
+        return False
+
+    def segment_and_repair(self, rounds: int = 8) -> list[list[str]]:
+        """A valid vocabulary without search: Viterbi segmentation, then word splits.
+
+        Each sentence is segmented by dynamic programming into candidate pieces
+        (with screening: substrings occurring at least twice, and letters) at a
+        per-use cost ``|w| / c + log2(M / c)``; ``c`` is the number of occurrences
+        in the first round and the number of uses of the previous round later.
+        :func:`_repair` then splits words until the set is substring-free, which
+        keeps every parse valid.  Returns the parses of the best round.
+        """
+        sents = self.sentences
+        occ = self.occ_total
+        id_word = self.id_word
+        cap = self.cap
+        counts: Counter[str] | None = None
+        best: list[list[str]] = [list(s) for s in sents]
+        best_dl = description_length(best)
+        m0 = max(sum(len(s) for s in sents) / 3.0, 1.0)
+        for _ in range(rounds):
+            m = m0 if counts is None else float(sum(counts.values()))
+            raw: list[list[str]] = []
+            for sid, s in enumerate(sents):
+                n = len(s)
+                rows = self.sub_ids[sid]
+                dp = [0.0] + [math.inf] * n
+                back = [0] * (n + 1)
+                for j in range(n):
+                    base = dp[j]
+                    row = rows[j]
+                    top = n - j if cap is None else cap[sid][j]
+                    for ln in range(1, top + 1):
+                        w = id_word[row[ln - 1]]
+                        c = occ[w] if counts is None else counts.get(w, 0)
+                        cost = ln / c + math.log2(m / c) if c else ln + math.log2(m)
+                        if base + cost < dp[j + ln]:
+                            dp[j + ln] = base + cost
+                            back[j + ln] = j
+                pieces = []
+                i = n
+                while i > 0:
+                    pieces.append(s[back[i] : i])
+                    i = back[i]
+                raw.append(pieces[::-1])
+            counts = Counter(w for p in raw for w in p)
+            parses = _repair(raw)
+            dl = description_length(parses)
+            if dl < best_dl - _EPS:
+                best, best_dl = parses, dl
+        return best
 
     def _with_word(self, node: _Node, w: str) -> _Node | None:
         """The child of ``node`` whose vocabulary also holds ``w`` (None if pruned)."""
@@ -554,10 +725,21 @@ class _Search:
         for occ in occs:
             for _, _, v in occ:
                 upper[v] += 1
-        vals = self._dp_values(sub_v | forbidden, stretches, occs, upper)
         piece_uses: Counter[int] = Counter()
-        for _ in range(3):
-            value, n_uses = self._dp_bound(m0, counts, upper, lex, vals, piece_uses)
+        if self.cap is not None:
+            # Screened (heuristic) search: vectorised DP over screened pieces.
+            tables = self._np_tables(sub_v | forbidden, stretches, occs, upper, True)
+        else:
+            vals = self._dp_values(sub_v | forbidden, stretches, occs, upper)
+        for k in range(3):
+            if self.cap is not None:
+                value, n_uses = self._np_pass(m0, counts, upper, lex, tables)
+                if k == 0 and value == math.inf:
+                    # The screened pieces cannot cover a stretch: use all pieces.
+                    tables = self._np_tables(sub_v | forbidden, stretches, occs, upper, False)
+                    value, n_uses = self._np_pass(m0, counts, upper, lex, tables)
+            else:
+                value, n_uses = self._dp_bound(m0, counts, upper, lex, vals, piece_uses)
             lower = max(lower, value)
             if value >= bound:
                 return None
@@ -639,6 +821,110 @@ class _Search:
                 i = back[i]
         return total, n_uses
 
+    def _np_tables(
+        self,
+        banned: frozenset[str],
+        stretches: list[tuple[int, int, int]],
+        occs: list[list[tuple[int, int, str]]],
+        upper: dict[str, int],
+        screened: bool,
+    ) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Vectorised :meth:`_dp_values`: per-use piece costs indexed by end and length.
+
+        Returns ``(cost, n, width, longest)``: ``cost[r, i, l - 1]`` is the cost (less
+        ``log2(m0 e)``) of the edge of length ``l`` ending at offset ``i`` of stretch
+        ``r`` (``inf`` where none), ``n`` the stretch lengths.
+        """
+        t = len(stretches)
+        ns = np.asarray([hi - lo for _, lo, hi in stretches], dtype=np.int64)
+        longest = int(ns.max())
+        width = longest
+        if screened:
+            assert self.cap is not None
+            occ_len = max((b - a for occ in occs for a, b, _ in occ), default=1)
+            width = min(longest, max(self.cap_max, occ_len))
+        piece = np.full((t, longest, width), -1, dtype=np.int64)
+        e_min = np.full((t, longest), longest + 1, dtype=np.int64)
+        cap = np.full((t, longest), width, dtype=np.int64)
+        for r, ((sid, lo, hi), occ) in enumerate(zip(stretches, occs)):
+            n = hi - lo
+            piece[r, :n] = self.sub_np[sid][lo:hi, :width]
+            if screened:
+                cap[r, :n] = self.cap_np[sid][lo:hi]
+            if occ:
+                em = [n + 1] * (n + 1)
+                for a, b, _ in occ:
+                    if b - lo < em[a - lo]:
+                        em[a - lo] = b - lo
+                for j in range(n - 1, -1, -1):
+                    if em[j + 1] < em[j]:
+                        em[j] = em[j + 1]
+                e_min[r, :n] = em[:n]
+        ell = np.arange(1, width + 1)
+        end = np.arange(longest)[None, :, None] + ell[None, None, :]
+        valid = (end <= ns[:, None, None]) & (end < e_min[:, :, None])
+        valid &= ell[None, None, :] <= cap[:, :, None]
+        ban = np.zeros(len(self.id_len), dtype=bool)
+        word_id = self.word_id
+        ban[[word_id[w] for w in banned if w in word_id]] = True
+        safe = np.maximum(piece, 0)
+        valid &= (piece >= 0) & ~ban[safe]
+        ids = piece[valid]
+        u_new = np.bincount(ids, minlength=len(self.id_len)).astype(np.float64)
+        u = u_new[ids]
+        base = np.full(piece.shape, np.inf)
+        base[valid] = self.id_len_np[ids] / u - np.log2(u)
+        for r, ((_, lo, _), occ) in enumerate(zip(stretches, occs)):
+            for a, b, v in occ:
+                base[r, a - lo, b - a - 1] = -self._log2[upper[v]]
+        # Re-index by end offset i = j + l (column l - 1), inf where j < 0.
+        i_idx = np.arange(longest + 1)[:, None]
+        j_idx = i_idx - ell[None, :]
+        ok = j_idx >= 0
+        cost = base[:, np.where(ok, j_idx, 0), np.broadcast_to(ell - 1, j_idx.shape)]
+        cost[:, ~ok] = np.inf
+        return cost, ns, width, longest
+
+    def _np_pass(
+        self,
+        m0: float,
+        counts: dict[str, int],
+        upper: dict[str, int],
+        lex: int,
+        tables: tuple[np.ndarray, np.ndarray, int, int],
+    ) -> tuple[float, int]:
+        """One DP pass of :meth:`_dp_bound` on the tables of :meth:`_np_tables`."""
+        cost, ns, width, longest = tables
+        lm = math.log2(m0) + _LOG2E
+        total = lex - m0 * _LOG2E
+        for v, c in counts.items():
+            if c:
+                total += c * (lm - math.log2(upper[v]))
+        t = cost.shape[0]
+        # dp[:, width + i] is the best cost of offset i; the left pad stays inf.
+        dp = np.full((t, width + longest + 1), np.inf)
+        dp[:, width] = 0.0
+        arg = np.zeros((t, longest + 1), dtype=np.int64)
+        rows = np.arange(t)
+        for i in range(1, longest + 1):
+            cand = dp[:, i : width + i][:, ::-1] + cost[:, i]
+            k = cand.argmin(axis=1)
+            dp[:, width + i] = cand[rows, k] + lm
+            arg[:, i] = k + 1
+        ends = dp[rows, width + ns]
+        value = float(total + ends.sum())
+        if not math.isfinite(value):
+            return math.inf, 0
+        n_uses = 0
+        arg_l = arg.tolist()
+        for r in range(t):
+            i = int(ns[r])
+            row = arg_l[r]
+            while i > 0:
+                i -= row[i]
+                n_uses += 1
+        return value, n_uses
+
     def _dp_values(
         self,
         sub_v: frozenset[str],
@@ -697,6 +983,38 @@ class _Search:
         return out
 
 
+def _screened_search(
+    sentences: list[str], node_limit: int | None, time_limit: float | None
+) -> _Search:
+    """The screened heuristic: segment-and-repair incumbent, then one guided dive."""
+    search = _Search(sentences, True, node_limit, time_limit=time_limit)
+    parses = search.segment_and_repair()
+    search.offer([w for p in parses for w in p])
+    letters = sum(len(s) for s in sentences)
+    budget = min(max(_DIVE_WORK // letters, _DIVE_MIN), _DIVE_MAX)
+    if node_limit is not None:
+        budget = min(budget, node_limit)
+    if budget < _DIVE_K * letters // _DIVE_WORD:
+        # The budget cannot cover a dive of the expected depth (about one word
+        # per _DIVE_WORD letters, _DIVE_K children each): keep the incumbent.
+        search.exhausted = False
+        return search
+    regions = [(i, 0, len(s)) for i, s in enumerate(sentences)]
+    root = search._expand([], frozenset(), {}, 0, 0.0, 0, regions, frozenset())
+    end = search.nodes + budget
+    if root is not None:
+        search.dive(root, _DIVE_K, end)
+        # The rest of the budget: the screened branch and bound (best bound first).
+        if search.nodes < end and not search.stopped:
+            search._pass_end = end
+            search._search(root)
+            search._pass_end = None
+            search.exhausted = search.nodes <= end and not search.stopped
+    else:
+        search.exhausted = not search.stopped
+    return search
+
+
 def mdl_vocabulary(
     sentences: list[str],
     screening: bool = True,
@@ -712,8 +1030,9 @@ def mdl_vocabulary(
 
     Args:
         sentences: the symbol sentences, non-empty strings.
-        screening: apply the paper's candidate screening (faster, may miss the
-            optimum); ``False`` returns a global optimum.
+        screening: apply the paper's candidate screening and the bounded
+            heuristic search of the module docstring (fast, may miss the
+            optimum, deterministic); ``False`` returns a global optimum.
         node_limit: optional cap on search nodes; when it is hit the best
             vocabulary found so far is returned (no longer guaranteed optimal;
             ``complete`` is then ``False``).
@@ -737,35 +1056,31 @@ def mdl_vocabulary(
         raise ConfigError(f"node_limit must be >= 1 or None, got {node_limit}")
     if time_limit is not None and not time_limit > 0:
         raise ConfigError(f"time_limit must be > 0 or None, got {time_limit}")
-    t_start = time.perf_counter()
-    incumbent = None
-    nodes0 = 0
     if screening:
-        # Greedy descent without screening first: the screened result is never
-        # worse than it (screening alone can collapse towards one-letter words).
-        greedy_time = None if time_limit is None else 0.25 * time_limit
-        greedy = _Search(sents, False, None, time_limit=greedy_time)
-        greedy.greedy(_GREEDY_NODES)
-        incumbent, nodes0 = greedy.best_words, greedy.nodes
+        search = _screened_search(sents, node_limit, time_limit)
+        complete = search.exhausted
     else:
-        # Warm start: a short screened search gives a good incumbent (any valid
-        # vocabulary is an upper bound, so exactness is unaffected).
-        warm_time = None if time_limit is None else 0.5 * time_limit
-        warm = _Search(sents, True, _WARM_NODES, time_limit=warm_time)
-        warm.run()
+        t_start = time.perf_counter()
+        # Warm start (any valid vocabulary only tightens the bound, the result
+        # stays exact): the screened heuristic, or the sentences themselves.
+        warm = _screened_search(sents, node_limit, None if time_limit is None else 0.5 * time_limit)
         incumbent, nodes0 = warm.best_words, warm.nodes
-    remaining = None
-    if time_limit is not None:
-        remaining = max(time_limit - (time.perf_counter() - t_start), 1e-3)
-    search = _Search(
-        sents,
-        screening,
-        node_limit,
-        incumbent=incumbent,
-        time_limit=remaining,
-        split_uses=None if screening else _SPLIT_USES,
-    )
-    search.run()
+        if _substring_free(sents) and description_length([[s] for s in sents]) < warm.best_cost:
+            incumbent = list(dict.fromkeys(sents))
+        remaining = None
+        if time_limit is not None:
+            remaining = max(time_limit - (time.perf_counter() - t_start), 1e-3)
+        search = _Search(
+            sents,
+            False,
+            node_limit,
+            incumbent=incumbent,
+            time_limit=remaining,
+            split_uses=_SPLIT_USES,
+        )
+        search.run()
+        search.nodes += nodes0
+        complete = search.exhausted
     parses = []
     for s in sents:
         p = parse_sentence(s, search.best_words)
@@ -782,6 +1097,6 @@ def mdl_vocabulary(
         words=words,
         parses=parses,
         description_length=description_length(parses),
-        nodes=search.nodes + nodes0,
-        complete=search.exhausted,
+        nodes=search.nodes,
+        complete=complete,
     )
