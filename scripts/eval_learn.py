@@ -11,6 +11,7 @@
 
 Example:
     python scripts/eval_learn.py --seeds 1000 1001 --n-sequences 4 --plots eval-out
+    python scripts/eval_learn.py --merge --skip synthetic   # CMU only, with the merge step
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import argparse
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -137,6 +139,11 @@ def eval_cmu05(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
         plot_vocabulary_graph(model, plots / "cmu05_vocabulary_graph.png")
     n_static = sum(p.kind == "static" for p in model.primitives)
     durs = [e - s for segs in model.segments for s, e, _ in segs]
+    count = Counter(k for segs in model.segments for _, _, k in segs)
+    singles = {
+        kind: sum(1 for k, p in enumerate(model.primitives) if p.kind == kind and count[k] == 1)
+        for kind in ("dynamic", "static")
+    }
     return {
         "trials": [p.stem for p in trials],
         "frames": int(sum(c.n_frames for c in clips)),
@@ -150,6 +157,9 @@ def eval_cmu05(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
         "static": n_static,
         "segments": len(durs),
         "mean_segment_s": float(np.mean(durs) / fps),
+        "single_instance_dynamic": singles["dynamic"],
+        "single_instance_static": singles["static"],
+        "instances_per_primitive": float(len(durs) / max(1, model.n_primitives)),
     }
 
 
@@ -279,6 +289,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fps", type=float, default=25.0, help="CMU resampling rate")
     ap.add_argument("--n-clusters", type=int, default=30)
     ap.add_argument("--n-symbols", type=int, default=21)
+    ap.add_argument(
+        "--merge",
+        action="store_true",
+        help="merge primitives by the energy of eq. 1 after segmental K-means (FitConfig.merge)",
+    )
+    ap.add_argument(
+        "--merge-alpha",
+        type=float,
+        default=None,
+        help="price of a stored mean frame in the merge (default: description length)",
+    )
     ap.add_argument("--skip", nargs="*", default=[], choices=["synthetic", "cmu05", "cmu86"])
     ap.add_argument("--plots", default=None, help="folder for segmentation figures")
     ap.add_argument("--json", default=None, help="also write the JSON here")
@@ -286,7 +307,9 @@ def main(argv: list[str] | None = None) -> int:
     plots = Path(args.plots) if args.plots else None
     if plots is not None:
         plots.mkdir(parents=True, exist_ok=True)
-    options = {"n_clusters": args.n_clusters, "n_symbols": args.n_symbols}
+    options: dict = {"n_clusters": args.n_clusters, "n_symbols": args.n_symbols}
+    if args.merge:
+        options.update(merge=True, merge_alpha=args.merge_alpha)
     results: dict = {"options": options}
     if "synthetic" not in args.skip:
         results["synthetic"] = [

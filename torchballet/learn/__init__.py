@@ -1,6 +1,7 @@
 """Learning the structured motion model: symbols, vocabulary, primitives, dynamics."""
 
 from torchballet.learn.estimator import FitConfig, MotionModelEstimator, fit, fit_clips
+from torchballet.learn.merge import MergeResult, mdl_alpha, merge_deltas, merge_primitives
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.learn.quantize import SYMBOLS, FCMResult, Symbolization, fuzzy_cmeans, symbolize
 from torchballet.learn.vocabulary import (
@@ -26,4 +27,8 @@ __all__ = [
     "Vocabulary",
     "description_length",
     "is_valid_vocabulary",
+    "MergeResult",
+    "mdl_alpha",
+    "merge_deltas",
+    "merge_primitives",
 ]

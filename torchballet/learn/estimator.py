@@ -28,9 +28,11 @@ from torchballet.learn.dynamics import (
     fit_static_dynamics,
     transition_matrix,
 )
+from torchballet.learn.merge import mdl_alpha, merge_primitives
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.learn.quantize import symbolize
 from torchballet.learn.refine import (
+    RefineResult,
     initial_segments,
     refine_segments,
     resample_segments,
@@ -83,6 +85,15 @@ class FitConfig:
         static_rho: mean reversion ``A = rho I`` of static primitives.
         smoothing: additive pseudo-count of the transition matrix.
         seed: seed of the FCM initialisation when no generator is given.
+        merge: after segmental K-means, merge same-kind primitives while that lowers
+            the energy ``E`` of eq. (1), then refine again (repeated until no merge
+            is accepted); see :func:`~torchballet.learn.merge.merge_primitives`.
+            Counters the over-fragmentation of real mocap (moves seen once).
+        merge_alpha: price of one stored mean frame in the merge's ``E``;
+            ``None`` takes the description-length price ``J sigma^2 log N`` from the
+            data before merging (:func:`~torchballet.learn.merge.mdl_alpha`), no
+            free constant.
+            ``alpha`` (0.01) would merge only exact duplicates.
     """
 
     n_clusters: int = 30
@@ -105,6 +116,8 @@ class FitConfig:
     static_rho: float = 0.9
     smoothing: float = 0.1
     seed: int = 0
+    merge: bool = True
+    merge_alpha: float | None = None
 
 
 def _check_sequences(sequences: Any, min_frames: int) -> list[torch.Tensor]:
@@ -225,6 +238,10 @@ def fit(
         min_length=cfg.min_length,
         static=[kind == "static" for kind in init.kinds],
     )
+    prim_names, prim_kinds = list(init.names), list(init.kinds)
+    if cfg.merge:
+        ref, prim_names, prim_kinds = _merge_and_refine(seqs, ref, prim_names, prim_kinds, cfg)
+        k_n = len(prim_names)
     data = torch.cat([x.to(torch.float64) for x in seqs])
     offsets = np.cumsum([0] + lens[:-1]).tolist()
     starts = torch.tensor([o + s for segs, o in zip(ref.segments, offsets) for s, _, _ in segs])
@@ -237,7 +254,7 @@ def fit(
     prims: list[Primitive] = []
     for k in range(k_n):  # K is a handful
         sel = labels == k
-        if init.kinds[k] == "static":
+        if prim_kinds[k] == "static":
             dyn = fit_static_dynamics(
                 inst[sel], mask[sel], rho=cfg.static_rho, noise_floor=cfg.noise_floor
             )
@@ -248,8 +265,8 @@ def fit(
         dk = durs[sel]
         prims.append(
             Primitive(
-                name=init.names[k],
-                kind="static" if init.kinds[k] == "static" else "dynamic",
+                name=prim_names[k],
+                kind="static" if prim_kinds[k] == "static" else "dynamic",
                 mean=ref.means[k].to(torch.float32),
                 A=dyn.A.to(torch.float32),
                 D=dyn.D.to(torch.float32),
@@ -282,6 +299,54 @@ def fit(
         noise_var=noise_var,
         segment_penalty=cfg.beta / (2 * noise_var),
     )
+
+
+def _merge_and_refine(
+    seqs: list[torch.Tensor],
+    ref: RefineResult,
+    names: list[str],
+    kinds: list[str],
+    cfg: FitConfig,
+    max_rounds: int = 5,
+) -> tuple[RefineResult, list[str], list[str]]:
+    """Merge primitives by ``E`` (eq. 1) and refine again, until no merge is accepted.
+
+    Each merged primitive keeps the name of its member with the most frames.
+    """
+    static = [kind == "static" for kind in kinds]
+    # the price is measured once, on the most detailed model (see mdl_alpha)
+    alpha = (
+        mdl_alpha(seqs, ref.segments, len(names), static=static, min_length=cfg.min_length)
+        if cfg.merge_alpha is None
+        else cfg.merge_alpha
+    )
+    for _ in range(max_rounds):
+        static = [kind == "static" for kind in kinds]
+        mr = merge_primitives(
+            seqs,
+            ref.segments,
+            len(names),
+            static=static,
+            alpha=alpha,
+            beta=cfg.beta,
+            min_length=cfg.min_length,
+        )
+        if mr.n_merges == 0:
+            break
+        names = [names[g[0]] for g in mr.groups]
+        kinds = [kinds[g[0]] for g in mr.groups]
+        ref = refine_segments(
+            seqs,
+            mr.segments,
+            len(names),
+            alpha=cfg.alpha,
+            beta=cfg.beta,
+            window=cfg.window,
+            max_iter=cfg.max_iter,
+            min_length=cfg.min_length,
+            static=[kind == "static" for kind in kinds],
+        )
+    return ref, names, kinds
 
 
 def fit_clips(clips: Sequence[MotionClip], **options: Any) -> MotionModel:
@@ -324,6 +389,7 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
         max_iter: see :class:`FitConfig`.
         fps: frame rate of the data passed to :meth:`fit`.
         random_state: seed of the FCM initialisation; ``None`` draws a fresh one.
+        merge: see :class:`FitConfig`.
 
     Attributes:
         model_: the fitted :class:`MotionModel` (after :meth:`fit`).
@@ -343,6 +409,7 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
         max_iter: int = 20,
         fps: float = 25.0,
         random_state: int | None = 0,
+        merge: bool = True,
     ) -> None:
         self.n_clusters = n_clusters
         self.n_symbols = n_symbols
@@ -354,6 +421,7 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
         self.max_iter = max_iter
         self.fps = fps
         self.random_state = random_state
+        self.merge = merge
 
     def fit(self, X: Sequence[Any], y: Any = None) -> MotionModelEstimator:
         """Fit on ``X``, a list of array-likes of shape ``(n_frames, n_joints)``.
@@ -380,6 +448,7 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
             beta=self.beta,
             window=self.window,
             max_iter=self.max_iter,
+            merge=self.merge,
             seed=int(seed),
         )
         self.n_primitives_ = self.model_.n_primitives
