@@ -11,7 +11,7 @@
 
 Example:
     python scripts/eval_learn.py --seeds 1000 1001 --n-sequences 4 --plots eval-out
-    python scripts/eval_learn.py --merge --skip synthetic   # CMU only, with the merge step
+    python scripts/eval_learn.py --no-merge --skip synthetic   # CMU only, without the merge
 """
 
 from __future__ import annotations
@@ -290,9 +290,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-clusters", type=int, default=30)
     ap.add_argument("--n-symbols", type=int, default=21)
     ap.add_argument(
-        "--merge",
+        "--no-merge",
         action="store_true",
-        help="merge primitives by the energy of eq. 1 after segmental K-means (FitConfig.merge)",
+        help="skip the merge of primitives by the energy of eq. 1 (FitConfig.merge=False)",
     )
     ap.add_argument(
         "--merge-alpha",
@@ -308,8 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     if plots is not None:
         plots.mkdir(parents=True, exist_ok=True)
     options: dict = {"n_clusters": args.n_clusters, "n_symbols": args.n_symbols}
-    if args.merge:
-        options.update(merge=True, merge_alpha=args.merge_alpha)
+    options.update(merge=not args.no_merge, merge_alpha=args.merge_alpha)
     results: dict = {"options": options}
     if "synthetic" not in args.skip:
         results["synthetic"] = [
