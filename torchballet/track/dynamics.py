@@ -73,9 +73,9 @@ class MixtureConfig:
             trajectories. Where trajectories cross (a move passing a held pose, two
             moves sharing a stretch) particles can change branch there, not only at a
             primitive's end; 0 disables (the paper switches only at the end). The
-            defaults ``relocate_fraction=0.05, jump_fraction=0.01`` were chosen on
-            synthetic seeds 0-14 of ``scripts/eval_track.py`` (frontal and 45 degrees);
-            the README reports held-out seeds.
+            defaults ``relocate_fraction=0.05, jump_fraction=0.01`` (and
+            ``speed_walk_std=0.1, min_noise_std=0.02``) were chosen on synthetic seeds
+            0-14 of ``scripts/eval_track.py``; the README reports held-out seeds.
         jump_prior: the prior probability per frame that an arm re-enters at a random
             model state; ``None`` means ``jump_fraction`` (the jump is then part of the
             prior itself). With a smaller value the jump is a *defensive proposal*: the
@@ -89,8 +89,8 @@ class MixtureConfig:
     pull: float = 0.2
     dynamics_weight: float = 0.3
     noise_scale: float = 1.0
-    min_noise_std: float = 0.01
-    speed_walk_std: float = 0.05
+    min_noise_std: float = 0.02
+    speed_walk_std: float = 0.1
     min_speed: float = 0.2
     max_speed: float = 4.0
     init_std: float = 0.02
@@ -119,6 +119,7 @@ class MixtureConfig:
         return cls(
             pull=0.0,
             min_noise_std=0.05,
+            speed_walk_std=0.05,
             free_fraction=0.3,
             free_std=0.2,
             relocate_fraction=0.1,
