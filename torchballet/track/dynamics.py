@@ -467,16 +467,23 @@ class MixtureDynamics:
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Give a ``relocate_fraction`` of particle-arms the primitive and phase near their pose."""
         u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
-        sel = u < self.config.relocate_fraction
-        if not bool(sel.any()):
+        # Flat indices of the chosen particle-arms (index_select / index_copy are much
+        # cheaper than boolean masking on CPU).
+        idx = (u < self.config.relocate_fraction).reshape(-1).nonzero().squeeze(1)
+        if idx.numel() == 0:
             return k, ph, s
-        k_r, ph_r = self._locate(th[sel], generator)
-        k, ph, s = k.clone(), ph.clone(), s.clone()
-        changed = k_r != k[sel]
+        k_r, ph_r = self._locate(th.reshape(-1, th.shape[-1]).index_select(0, idx), generator)
+        k_flat, ph_flat, s_flat = k.reshape(-1), ph.reshape(-1), s.reshape(-1)
+        k_old = k_flat.index_select(0, idx)
         # A particle that stays in its primitive keeps its speed; a new one draws one.
-        s_sel = torch.where(changed, self._draw_speed(k_r, generator), s[sel])
-        k[sel], ph[sel], s[sel] = k_r, ph_r, s_sel
-        return k, ph, s
+        s_new = torch.where(
+            k_r != k_old, self._draw_speed(k_r, generator), s_flat.index_select(0, idx)
+        )
+        return (
+            k_flat.clone().index_copy_(0, idx, k_r).reshape(k.shape),
+            ph_flat.clone().index_copy_(0, idx, ph_r).reshape(ph.shape),
+            s_flat.clone().index_copy_(0, idx, s_new).reshape(s.shape),
+        )
 
     def _jump(
         self,
