@@ -47,6 +47,7 @@ from torchballet.errors import ConfigError
 from torchballet.learn.refine import (
     IndexSegment,
     _flatten,
+    check_segments,
     primitive_means,
     warped_residuals,
 )
@@ -90,22 +91,11 @@ def _check_inputs(
     n_primitives: int,
     static: Sequence[bool],
 ) -> None:
-    if len(sequences) != len(segments):
-        raise ConfigError(f"{len(sequences)} sequences but {len(segments)} segment lists")
     if len(static) != n_primitives:
         raise ConfigError(
             f"static needs {n_primitives} flags (one per primitive), got {len(static)}"
         )
-    for i, (segs, x) in enumerate(zip(segments, sequences)):
-        t = int(x.shape[0])
-        if not segs or segs[0][0] != 0 or segs[-1][1] != t:
-            raise ConfigError(f"sequence {i}: segments must cover [0, {t}) in order")
-        for (_, e0, _), (s1, _, _) in zip(segs[:-1], segs[1:]):
-            if e0 != s1:
-                raise ConfigError(f"sequence {i}: segments are not contiguous at frame {e0}/{s1}")
-        for s, e, k in segs:
-            if not 0 <= k < n_primitives or e <= s:
-                raise ConfigError(f"sequence {i}: invalid segment {(s, e, k)} for K={n_primitives}")
+    check_segments(sequences, segments, n_primitives)
 
 
 def _median_lengths(

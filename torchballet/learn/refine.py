@@ -478,6 +478,30 @@ def warped_residuals(
     return (diff * valid).sum(-1)
 
 
+def check_segments(
+    sequences: Sequence[torch.Tensor],
+    segments: Sequence[Sequence[IndexSegment]],
+    n_primitives: int,
+) -> None:
+    """Check that each sequence's segments cover ``[0, T)`` contiguously with labels in ``[0, K)``.
+
+    Raises:
+        ConfigError: naming the sequence and the offending segment or frame.
+    """
+    if len(sequences) != len(segments):
+        raise ConfigError(f"{len(sequences)} sequences but {len(segments)} segment lists")
+    for i, (segs, x) in enumerate(zip(segments, sequences)):
+        t = int(x.shape[0])
+        if not segs or segs[0][0] != 0 or segs[-1][1] != t:
+            raise ConfigError(f"sequence {i}: segments must cover [0, {t}) in order")
+        for (_, e0, _), (s1, _, _) in zip(segs[:-1], segs[1:]):
+            if e0 != s1:
+                raise ConfigError(f"sequence {i}: segments are not contiguous at frame {e0}/{s1}")
+        for s, e, k in segs:
+            if not 0 <= k < n_primitives or e <= s:
+                raise ConfigError(f"sequence {i}: invalid segment {(s, e, k)} for K={n_primitives}")
+
+
 def _flatten(
     segments: Sequence[Sequence[IndexSegment]], offsets: Sequence[int]
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -570,18 +594,8 @@ def refine_segments(
             "window >= 0, max_iter >= 0 and min_length >= 1 needed, "
             f"got {window}, {max_iter}, {min_length}"
         )
-    if len(sequences) != len(segments):
-        raise ConfigError(f"{len(sequences)} sequences but {len(segments)} segment lists")
+    check_segments(sequences, segments, n_primitives)
     lens_t = [int(x.shape[0]) for x in sequences]
-    for i, (segs, t) in enumerate(zip(segments, lens_t)):
-        if not segs or segs[0][0] != 0 or segs[-1][1] != t:
-            raise ConfigError(f"sequence {i}: segments must cover [0, {t}) in order")
-        for (_, e0, _), (s1, _, _) in zip(segs[:-1], segs[1:]):
-            if e0 != s1:
-                raise ConfigError(f"sequence {i}: segments are not contiguous at frame {e0}/{s1}")
-        for s, e, k in segs:
-            if not 0 <= k < n_primitives or e <= s:
-                raise ConfigError(f"sequence {i}: invalid segment {(s, e, k)} for K={n_primitives}")
     if static is not None and len(static) != n_primitives:
         raise ConfigError(f"static needs {n_primitives} flags, got {len(static)}")
     is_static = None if static is None else torch.tensor([bool(v) for v in static])

@@ -114,7 +114,7 @@ import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -299,6 +299,22 @@ class _Node(NamedTuple):
     lower_bound: float
     forbidden: frozenset[str]
     split_word: str | None
+
+
+def _first_occurrence_end(occ: Sequence[tuple[int, int, Any]], lo: int, n: int) -> list[int]:
+    """Smallest occurrence end at or after each position of a stretch.
+
+    ``e[j]`` is the smallest end (relative to ``lo``) of an occurrence in ``occ``
+    starting at or after ``lo + j``, ``n + 1`` when there is none; ``len(e) == n + 1``.
+    """
+    e_min = [n + 1] * (n + 1)
+    for a, b, _ in occ:
+        if b - lo < e_min[a - lo]:
+            e_min[a - lo] = b - lo
+    for j in range(n - 1, -1, -1):
+        if e_min[j + 1] < e_min[j]:
+            e_min[j] = e_min[j + 1]
+    return e_min
 
 
 class _Search:
@@ -852,14 +868,7 @@ class _Search:
             if screened:
                 cap[r, :n] = self.cap_np[sid][lo:hi]
             if occ:
-                em = [n + 1] * (n + 1)
-                for a, b, _ in occ:
-                    if b - lo < em[a - lo]:
-                        em[a - lo] = b - lo
-                for j in range(n - 1, -1, -1):
-                    if em[j + 1] < em[j]:
-                        em[j] = em[j + 1]
-                e_min[r, :n] = em[:n]
+                e_min[r, :n] = _first_occurrence_end(occ, lo, n)[:n]
         ell = np.arange(1, width + 1)
         end = np.arange(longest)[None, :, None] + ell[None, None, :]
         valid = (end <= ns[:, None, None]) & (end < e_min[:, :, None])
@@ -950,14 +959,7 @@ class _Search:
         for (sid, lo, hi), occ in zip(stretches, occs):
             n = hi - lo
             rows = self.sub_ids[sid]
-            # e_min[j]: the smallest end of a V occurrence starting at or after lo+j.
-            e_min = [n + 1] * (n + 1)
-            for a, b, _ in occ:
-                if b - lo < e_min[a - lo]:
-                    e_min[a - lo] = b - lo
-            for j in range(n - 1, -1, -1):
-                if e_min[j + 1] < e_min[j]:
-                    e_min[j] = e_min[j + 1]
+            e_min = _first_occurrence_end(occ, lo, n)
             pieces: list[tuple[int, int, int]] = []
             for j in range(n):
                 row = rows[lo + j]
