@@ -32,6 +32,27 @@ def test_check_finite_names_frame():
     check_finite(torch.zeros(3), "ok")
 
 
+@pytest.mark.parametrize("bad", [float("inf"), float("-inf"), float("nan")])
+def test_check_finite_fast_path_catches_every_kind(bad: float) -> None:
+    # +inf and -inf together sum to NaN; a lone value of each kind must be found.
+    x = torch.zeros(4, 3)
+    x[2, 1] = bad
+    with pytest.raises(ValueRangeError, match=r"at frame 2 \(index \(2, 1\)\)"):
+        check_finite(x, "x", frame_dim=0)
+    y = torch.zeros(4)
+    y[0], y[3] = float("inf"), float("-inf")
+    with pytest.raises(ValueRangeError, match=r"index \(0,\)"):
+        check_finite(y, "y")
+
+
+def test_check_finite_accepts_finite_values_whose_sum_overflows() -> None:
+    # float32 max is about 3.4e38: the sum overflows to inf, the values are finite.
+    check_finite(torch.full((10,), 3e38), "big")
+    with pytest.raises(ValueRangeError, match=r"index \(9,\)"):
+        check_finite(torch.cat([torch.full((9,), 3e38), torch.tensor([float("nan")])]), "big")
+    check_finite(torch.arange(5), "ints")  # integer tensors are always finite
+
+
 def test_errors_hierarchy_and_location():
     e = ParseError("bad number 'x'", path="a.amc", line=12)
     assert isinstance(e, TorchballetError) and isinstance(e, ValueError)

@@ -48,6 +48,12 @@ def check_finite(x: torch.Tensor, name: str, frame_dim: int | None = None) -> No
         frame_dim: if given, the dimension that indexes frames; the message then
             names the first bad frame.
     """
+    if not (x.is_floating_point() or x.is_complex()):
+        return  # integer and bool tensors are always finite
+    # Fast path: a sum is one pass without a mask, and NaN and inf propagate into it.
+    # A finite tensor whose sum overflows falls through to the full check.
+    if bool(torch.isfinite(x.detach().sum())):
+        return
     bad = ~torch.isfinite(x)
     if bool(bad.any()):
         idx = torch.nonzero(bad)[0].tolist()
