@@ -27,6 +27,7 @@ Prints JSON and a markdown table.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -77,21 +78,22 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
     for view, yaw in (("frontal", 0.0), ("45deg", math.pi / 4)):
         cam = Camera.fit_to_image(body, args.height, args.width, yaw=yaw)
         arm_px = body.arm_length * cam.scale
-        per_method: dict[str, list[torch.Tensor]] = {m[0]: [] for m in METHODS}
-        fps_seen: dict[str, list[float]] = {m[0]: [] for m in METHODS}
+        methods = [m for m in METHODS if m[0] in args.methods]
+        per_method: dict[str, list[torch.Tensor]] = {m[0]: [] for m in methods}
+        fps_seen: dict[str, list[float]] = {m[0]: [] for m in methods}
         for seed in args.seeds:
             clip = synthetic_ballet_clip(args.frames, fps=model.fps, seed=1000 + seed)
             truth = clip.angles
             frames = render_video(truth, body, cam, height=args.height, width=args.width, seed=seed)
             truth_kp = keypoints_2d(truth, body, cam)
-            for name, dyn, dist, mix_cfg in METHODS:
+            for (name, dyn, dist, mix_cfg), rep in itertools.product(methods, range(args.repeats)):
                 tracker = Tracker(
                     model,
                     ImageLikelihood(body, cam),
                     n_particles=args.particles,
                     dynamics=dyn,
                     distortion=dist,
-                    seed=seed,
+                    seed=seed + 1000 * rep,
                     mixture_config=mix_cfg,
                 )
                 t0 = time.perf_counter()
@@ -101,18 +103,23 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                 err = keypoint_error(res.keypoints[0], truth_kp)
                 per_method[name].append(err)
                 print(
-                    f"  {view:7s} seed {seed} {name:22s} {float(err.mean()):6.2f} px "
+                    f"  {view:7s} seed {seed}/{rep} {name:22s} {float(err.mean()):6.2f} px "
                     f"({100 * float(err.mean()) / arm_px:5.2f}% arm) "
                     f"lost {100 * float((err > 0.15 * arm_px).float().mean()):5.1f}%",
                     file=sys.stderr,
                     flush=True,
                 )
-                if name == "mixture" and view == "frontal" and res.primitive_probs is not None:
+                if (
+                    name == "mixture"
+                    and view == "frontal"
+                    and rep == 0
+                    and res.primitive_probs is not None
+                ):
                     best = res.primitive_probs[0].argmax(-1)  # (T, A)
                     for arm in range(2):
                         pred_labels.append(best[:, arm].tolist())
                         true_labels.append(clip.labels(arm))
-        for name, _, _, _ in METHODS:
+        for name, _, _, _ in methods:
             err = torch.cat(per_method[name])
             rows.append(
                 {
@@ -121,6 +128,10 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                     "mean_error_px": round(float(err.mean()), 2),
                     "mean_error_pct_arm": round(100 * float(err.mean()) / arm_px, 2),
                     "lost_frames_pct": round(100 * float((err > 0.15 * arm_px).float().mean()), 2),
+                    "runs": len(per_method[name]),
+                    "runs_with_lost_frames": sum(
+                        int(bool((e > 0.15 * arm_px).any())) for e in per_method[name]
+                    ),
                     "worst_seed_error_pct_arm": round(
                         max(100 * float(e.mean()) / arm_px for e in per_method[name]), 2
                     ),
@@ -324,7 +335,8 @@ def markdown(result: dict[str, Any]) -> str:
             "error (px)",
             "error (% arm)",
             "lost frames (%)",
-            "worst seed (% arm)",
+            "runs with a loss",
+            "worst run (% arm)",
             "frames/s",
         ]
         keys = [
@@ -333,11 +345,14 @@ def markdown(result: dict[str, Any]) -> str:
             "mean_error_px",
             "mean_error_pct_arm",
             "lost_frames_pct",
+            "losses",
             "worst_seed_error_pct_arm",
             "frames_per_s",
         ]
         lines += [_row(head), _row(["---"] * len(head))]
-        lines += [_row([r[k] for k in keys]) for r in v["rows"]]
+        for r in v["rows"]:
+            r = {**r, "losses": f"{r['runs_with_lost_frames']} of {r['runs']}"}
+            lines.append(_row([r[k] for k in keys]))
         acc = v["segmentation_frame_accuracy_frontal"]
         lines += ["", f"Segmentation frame accuracy (frontal, mixture): {acc}", ""]
         if "cv_particle_sweep" in v:
@@ -394,6 +409,21 @@ def main() -> None:
         "particle counts",
     )
     ap.add_argument("--cv-sweep-seeds", type=int, default=3, help="seeds in the sweep")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="tracker runs per video (tracker seeds seed, seed + 1000, ...): a rare loss "
+        "of track depends on the exact random draws and even on the CPU's rounding, so "
+        "repeats measure it better than one run",
+    )
+    ap.add_argument(
+        "--methods",
+        nargs="+",
+        default=[m[0] for m in METHODS],
+        choices=[m[0] for m in METHODS],
+        help="video methods to run",
+    )
     ap.add_argument("--skip-video", action="store_true")
     ap.add_argument("--skip-mocap", action="store_true")
     ap.add_argument("--threads", type=int, default=None)
