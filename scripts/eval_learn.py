@@ -12,6 +12,7 @@
 Example:
     python scripts/eval_learn.py --seeds 1000 1001 --n-sequences 4 --plots eval-out
     python scripts/eval_learn.py --no-merge --skip synthetic   # CMU only, without the merge
+    python scripts/eval_learn.py --no-group --threads 1   # one primitive per MDL word
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from torchballet.data import load_amc
 from torchballet.data.synthetic import synthetic_ballet
@@ -295,6 +297,14 @@ def main(argv: list[str] | None = None) -> int:
         help="skip the merge of primitives by the energy of eq. 1 (FitConfig.merge=False)",
     )
     ap.add_argument(
+        "--no-group",
+        action="store_true",
+        help="keep every MDL word as its own primitive (FitConfig.group_moves=False, "
+        "the paper's setting)",
+    )
+    ap.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
+    ap.add_argument("--seed", type=int, default=None, help="FCM seed (FitConfig.seed)")
+    ap.add_argument(
         "--merge-alpha",
         type=float,
         default=None,
@@ -309,6 +319,12 @@ def main(argv: list[str] | None = None) -> int:
         plots.mkdir(parents=True, exist_ok=True)
     options: dict = {"n_clusters": args.n_clusters, "n_symbols": args.n_symbols}
     options.update(merge=not args.no_merge, merge_alpha=args.merge_alpha)
+    if args.no_group:
+        options["group_moves"] = False
+    if args.seed is not None:
+        options["seed"] = args.seed
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     results: dict = {"options": options}
     if "synthetic" not in args.skip:
         results["synthetic"] = [
