@@ -197,7 +197,7 @@ def main() -> None:
             for b, p in runs:
                 v = frames.unsqueeze(0).expand(b, -1, -1, -1, -1).contiguous()
                 image[f"B{b}_P{p}"] = round(
-                    time_tracker(model, ImageLikelihood(body, cam), v, truth[0], p, 1), 2
+                    time_tracker(model, ImageLikelihood(body, cam), v, truth[0], p, reps), 2
                 )
             out["image_likelihood_fps"] = image
             out["target_fps_P512"] = 50
