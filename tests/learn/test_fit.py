@@ -128,3 +128,21 @@ def test_scores():
     assert boundary_scores([], [10])["f1"] == 0.0
     acc = frame_accuracy([[0, 0, 1, 1]], [["x", "x", "y", "x"]])
     assert acc == pytest.approx(0.75)
+
+
+def test_symbol_refine_iter_reaches_symbolize():
+    # fit's symbol_refine_iter is symbolize's refine_iter: the model's symbol centres
+    # are exactly those of symbolize with the same seed and option.
+    from torchballet.learn.quantize import symbolize
+
+    clips = synthetic_ballet(1, seed=3, n_moves=6)
+    seqs = [c.angles[:, arm] for c in clips for arm in range(2)]
+    centers = {}
+    for r in (0, 20):
+        model = fit_clips(clips, symbol_refine_iter=r, merge=False, **SMALL)
+        sym = symbolize(
+            seqs, refine_iter=r, min_dwell=3, generator=torch.Generator().manual_seed(0), **SMALL
+        )
+        assert torch.allclose(model.symbol_centers, sym.centers.float(), atol=1e-6)
+        centers[r] = model.symbol_centers
+    assert not torch.allclose(centers[0], centers[20], atol=1e-3)

@@ -60,6 +60,9 @@ class FitConfig:
         n_clusters: fuzzy C-means clusters before merging (paper: 30).
         n_symbols: pose symbols after merging (paper: 21).
         min_dwell: shortest symbol run in frames (anti-chatter).
+        symbol_refine_iter: FCM iterations from the merged centres (see
+            :func:`~torchballet.learn.quantize.symbolize` for the trade-off; ``0``
+            keeps the merged resolution).
         screening: screen candidate words in the MDL search.
         static_min_s: a run at a word boundary longer than this (seconds) becomes a
             static primitive (paper: 0.5 s).
@@ -99,6 +102,7 @@ class FitConfig:
     n_clusters: int = 30
     n_symbols: int = 21
     min_dwell: int = 3
+    symbol_refine_iter: int = 20
     screening: bool = True
     static_min_s: float = 0.5
     trim_static: bool = True
@@ -209,6 +213,7 @@ def fit(
         n_clusters=cfg.n_clusters,
         n_symbols=cfg.n_symbols,
         min_dwell=cfg.min_dwell,
+        refine_iter=cfg.symbol_refine_iter,
         generator=gen,
     )
     voc = mdl_vocabulary(sym.sentences, screening=cfg.screening, node_limit=cfg.node_limit)

@@ -497,7 +497,14 @@ def symbolize(
         m: fuzzifier.
         merge_distance: optional distance above which clusters are not merged (then
             more than ``n_symbols`` may remain, at most 62).
-        refine_iter: FCM iterations run from the merged centres (0 to skip).
+        refine_iter: FCM iterations run from the merged centres (0 to skip). A
+            trade-off: refining moves the merged centres onto the data, so a path
+            between poses crosses the same symbols every time (without it, 6 of 20
+            noisy repeated-path cases in the tests skip a transit symbol), but it also
+            re-concentrates centres where frames are dense: on synthetic ballet it
+            leaves every held pose two centres closer together than the pose jitter
+            (29% of the instances of a move share its most common string with
+            refinement, 68% without; ``scripts/study_words.py``).
         generator: randomness for the FCM seeding; ``None`` uses seed 0.
 
     Returns:
