@@ -27,6 +27,7 @@ from torchballet.data import load_amc
 from torchballet.learn import fit_clips
 from torchballet.likelihood import ImageLikelihood
 from torchballet.render import render_video
+from torchballet.report.demo import keypoint_errors
 from torchballet.track import Tracker
 from torchballet.track.dynamics import MixtureConfig
 
@@ -100,8 +101,8 @@ def main() -> None:
                     seed=seed,
                 )
                 res = tracker.track(frames, truth[0], progress=False)
-                pred = keypoints_2d(res.angles[0], body, cam)
-                err = (pred[:, :, 1:] - truth_kp[:, :, 1:]).norm(dim=-1).mean(dim=(1, 2))
+                assert res.keypoints is not None
+                err = keypoint_errors(res.keypoints[0], truth_kp)
                 row = {
                     "trial": tid,
                     "frames": int(truth.shape[0]),

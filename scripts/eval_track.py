@@ -40,6 +40,7 @@ import torch
 from torchballet.body import ArmBody, Camera, keypoints_2d
 from torchballet.learn.model import MotionModel
 from torchballet.likelihood.angles import AngleLikelihood
+from torchballet.report.demo import keypoint_errors
 from torchballet.track import ConstantVelocityConfig, MixtureConfig, Tracker
 
 REPO = Path(__file__).resolve().parents[1]
@@ -58,11 +59,6 @@ def synthetic_model(n_sequences: int, fps: float, seed: int) -> MotionModel:
     from torchballet.learn.estimator import fit_clips
 
     return fit_clips(synthetic_ballet(n_sequences=n_sequences, fps=fps, seed=seed))
-
-
-def keypoint_error(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
-    """Mean pixel distance of elbows and wrists per frame: (T, 2, 3, 2) -> (T,)."""
-    return (pred[:, :, 1:] - truth[:, :, 1:]).norm(dim=-1).mean(dim=(1, 2))
 
 
 def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
@@ -100,7 +96,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                 res = tracker.track(frames, truth[0], progress=False)
                 fps_seen[name].append(args.frames / (time.perf_counter() - t0))
                 assert res.keypoints is not None
-                err = keypoint_error(res.keypoints[0], truth_kp)
+                err = keypoint_errors(res.keypoints[0], truth_kp)
                 per_method[name].append(err)
                 print(
                     f"  {view:7s} seed {seed}/{rep} {name:22s} {float(err.mean()):6.2f} px "
@@ -121,6 +117,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                         true_labels.append(clip.labels(arm))
         for name, _, _, _ in methods:
             err = torch.cat(per_method[name])
+            lost_runs = [bool((e > 0.15 * arm_px).any()) for e in per_method[name]]
             rows.append(
                 {
                     "view": view,
@@ -129,9 +126,7 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
                     "mean_error_pct_arm": round(100 * float(err.mean()) / arm_px, 2),
                     "lost_frames_pct": round(100 * float((err > 0.15 * arm_px).float().mean()), 2),
                     "runs": len(per_method[name]),
-                    "runs_with_lost_frames": sum(
-                        int(bool((e > 0.15 * arm_px).any())) for e in per_method[name]
-                    ),
+                    "runs_with_lost_frames": sum(lost_runs),
                     "worst_seed_error_pct_arm": round(
                         max(100 * float(e.mean()) / arm_px for e in per_method[name]), 2
                     ),
@@ -178,7 +173,7 @@ def cv_particle_sweep(model: MotionModel, args: argparse.Namespace) -> list[dict
                     seed=seed,
                 ).track(frames, clip.angles[0], progress=False)
                 assert res.keypoints is not None
-                err = keypoint_error(res.keypoints[0], keypoints_2d(clip.angles, body, cam))
+                err = keypoint_errors(res.keypoints[0], keypoints_2d(clip.angles, body, cam))
                 errs.append(err)
                 lost = (err > 0.15 * arm_px).nonzero().flatten()
                 first_lost.append(int(lost[0]) if len(lost) else None)
