@@ -59,7 +59,9 @@ def write_model(path: Path) -> None:
     for i, (a, b) in enumerate(((-0.4, 0.6), (0.6, -0.4))):
         mean = a + (b - a) * t * torch.ones(1, 4)
         prims.append(
-            Primitive(f"p{i}", "dynamic", mean, 0.95 * eye, 0.05 * mean[0], 0.01 * eye, 20.0, 3.0, 0.1)
+            Primitive(
+                f"p{i}", "dynamic", mean, 0.95 * eye, 0.05 * mean[0], 0.01 * eye, 20.0, 3.0, 0.1
+            )
         )
     MotionModel(prims, torch.full((2, 2), 0.5), torch.full((2,), 0.5), fps=25.0).save(path)
 
