@@ -2,9 +2,9 @@
 
 Sentences come from a seeded random word grammar (words of 2-5 letters without
 repeated neighbours, a random Markov chain over words, sentences of 10-40 letters),
-like the paper's symbol sentences.  Each row also gives the greedy descent's
-description length (the floor the screened search must not exceed).  In the
-same run a plain exhaustive baseline
+like the paper's symbol sentences.  Each row also gives the one-letter
+vocabulary's description length (always valid: the ceiling the screened search
+must not exceed).  In the same run a plain exhaustive baseline
 (every segmentation of every sentence, keeping only substring-free ones, no
 bounds) is timed on the same inputs under a time cap.
 
@@ -38,8 +38,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from torchballet.learn.quantize import SYMBOLS  # noqa: E402
 from torchballet.learn.vocabulary import (  # noqa: E402
-    _GREEDY_NODES,
-    _Search,
     description_length,
     mdl_vocabulary,
     parse_sentence,
@@ -122,13 +120,6 @@ def exhaustive_baseline(sentences: list[str], time_cap: float) -> tuple[float | 
     except _Timeout:
         return None, time.perf_counter() - t0
     return best[0], time.perf_counter() - t0
-
-
-def greedy_baseline(sentences: list[str]) -> float:
-    """DL of the greedy descent (first option at every node, no bounds used)."""
-    search = _Search(sentences, False, None)
-    search.greedy(_GREEDY_NODES)
-    return round(search.best_cost, 4)
 
 
 def ballet_sentences(n_sequences: int, seed: int) -> list[str]:
@@ -253,7 +244,7 @@ def main() -> None:
     for n in n_sents:
         for a in alphabets:
             sents, words = grammar_sentences(n, a, args.seed)
-            grammar_dl = None
+            grammar_dl: float | None = None
             parses = [parse_sentence(s, words) for s in sents]
             if all(p is not None for p in parses):
                 grammar_dl = round(description_length([p for p in parses if p is not None]), 4)
@@ -263,7 +254,9 @@ def main() -> None:
                 "alphabet": a,
                 "letters": sum(map(len, sents)),
                 "grammar_words_description_length": grammar_dl,
-                "greedy_description_length": greedy_baseline(sents),
+                "one_letter_description_length": round(
+                    description_length([list(x) for x in sents]), 4
+                ),
                 "baseline": None
                 if base_s is None
                 else {
