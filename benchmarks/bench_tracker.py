@@ -27,7 +27,7 @@ from torchballet.body import ArmBody, Camera
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track import Tracker
-from torchballet.track.dynamics import MixtureConfig, MixtureDynamics
+from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 
 
 def bench_model(k: int = 12, length: int = 20, seed: int = 0) -> MotionModel:

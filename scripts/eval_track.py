@@ -64,7 +64,7 @@ def synthetic_model(n_sequences: int, fps: float, seed: int) -> MotionModel:
 def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
     from torchballet.data import synthetic_ballet_clip
     from torchballet.learn.estimator import frame_accuracy
-    from torchballet.likelihood.image import ImageLikelihood
+    from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
     from torchballet.render import render_video
 
     body = ArmBody()
@@ -85,10 +85,9 @@ def eval_video(model: MotionModel, args: argparse.Namespace) -> dict[str, Any]:
             for (name, dyn, dist, mix_cfg), rep in itertools.product(methods, range(args.repeats)):
                 tracker = Tracker(
                     model,
-                    ImageLikelihood(body, cam),
+                    ImageLikelihood(body, cam, ImageLikelihoodConfig(distortion=dist)),
                     n_particles=args.particles,
                     dynamics=dyn,
-                    distortion=dist,
                     seed=seed + 1000 * rep,
                     mixture_config=mix_cfg,
                 )

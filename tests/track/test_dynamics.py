@@ -5,15 +5,12 @@ import torch
 
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
-from torchballet.track.dynamics import (
+from torchballet.track.constant_velocity import (
     ConstantVelocityConfig,
     ConstantVelocityDynamics,
     ConstantVelocityState,
-    MixtureConfig,
-    MixtureDynamics,
-    MixtureState,
-    mean_at_phase,
 )
+from torchballet.track.mixture import MixtureConfig, MixtureDynamics, MixtureState, mean_at_phase
 
 QUIET = MixtureConfig(
     noise_scale=0.0,

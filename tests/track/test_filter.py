@@ -5,13 +5,7 @@ from typing import NamedTuple
 
 import torch
 
-from torchballet.track.filter import (
-    arm_factored_step,
-    condensation_step,
-    gather_particles,
-    gather_particles_per_arm,
-    reweight,
-)
+from torchballet.track.filter import condensation_step, gather_particles, reweight
 
 
 class Toy(NamedTuple):
@@ -125,13 +119,13 @@ class ArmToy(NamedTuple):
 def test_gather_particles_per_arm() -> None:
     s = ArmToy(torch.arange(8.0).view(1, 4, 2, 1), torch.arange(8).view(1, 4, 2))
     idx = torch.tensor([[[3, 0], [3, 0], [2, 1], [2, 1]]])
-    out = gather_particles_per_arm(s, idx)
+    out = gather_particles(s, idx)
     assert out.tag[0, :, 0].tolist() == [6, 6, 4, 4]
     assert out.tag[0, :, 1].tolist() == [1, 1, 3, 3]
     assert torch.equal(out.x[..., 0], out.tag.float())
 
 
-def test_arm_factored_step_weights_arms_separately(seed: int) -> None:
+def test_condensation_step_weights_arms_separately(seed: int) -> None:
     g = torch.Generator().manual_seed(seed)
     b, p = 2, 4000
     # arm 0 sees y0, arm 1 sees y1: each arm's posterior mean is its own y / 2
@@ -143,7 +137,7 @@ def test_arm_factored_step_weights_arms_separately(seed: int) -> None:
         out[1, :, 1] = -math.inf  # video 1, arm 1: degenerate
         return out
 
-    res = arm_factored_step(
+    res = condensation_step(
         s,
         torch.zeros(b, p, 2, dtype=torch.float64),
         log_likelihood=ll,

@@ -6,10 +6,11 @@ from typing import Any
 import pytest
 import torch
 
-from torchballet.body import ArmBody, Camera
+from torchballet.body import ArmBody, Camera, keypoints_2d
 from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
+from torchballet.track.contracts import MeasurementModel
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
 
 L = 15  # frames per primitive
@@ -116,7 +117,7 @@ def test_mixture_beats_constant_velocity_and_segments(seed: int) -> None:
     assert all(s[2] != n[2] for s, n in zip(segs, segs[1:]))
 
 
-class DeadFrames:
+class DeadFrames(MeasurementModel):
     """Angle likelihood that rejects every particle of video 0 at some frames."""
 
     observation_ndim = 2
@@ -130,8 +131,8 @@ class DeadFrames:
         self.t += 1
         return self.inner.prepare(observations)
 
-    def log_likelihood(self, angles: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
-        ll = self.inner.log_likelihood(angles, observation)
+    def log_likelihood_arms(self, angles: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
+        ll = self.inner.log_likelihood_arms(angles, observation)
         if self.t in self.dead:
             ll[0] = -math.inf
             ll[1, ::2] = float("nan")
@@ -149,43 +150,61 @@ def test_degenerate_frames_are_flagged_and_recovered() -> None:
     assert rmse(res.angles[0, 22:], truth[22:]) < 0.1
 
 
-class FakeImageLikelihood:
-    """Image-shaped likelihood: checks that frames flow through and appearance is fitted."""
+class FakeImageLikelihood(MeasurementModel):
+    """Image-shaped likelihood implementing only the contract (and keypoints)."""
 
     def __init__(self) -> None:
         self.body = ArmBody()
         self.camera = Camera.fit_to_image(self.body, 24, 32)
         self.fitted: tuple[torch.Tensor, torch.Tensor] | None = None
-        self.distortion_seen: list[bool] = []
 
-    def fit_appearance(self, frame: torch.Tensor, angles: torch.Tensor) -> None:
-        self.fitted = (frame, angles)
+    def initialize(self, first_observation: torch.Tensor, pose: torch.Tensor) -> None:
+        self.fitted = (first_observation[0], pose[0])
 
     def prepare(self, frames: torch.Tensor) -> torch.Tensor:
         assert frames.shape[1:] == (3, 24, 32)
         return frames.mean(dim=(1, 2, 3))
 
-    def log_likelihood(
-        self, angles: torch.Tensor, obs: torch.Tensor, distortion: bool = True
-    ) -> torch.Tensor:
-        self.distortion_seen.append(distortion)
-        return -((angles - obs.view(-1, 1, 1, 1)) ** 2).sum((-1, -2))
+    def log_likelihood_arms(self, angles: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return -((angles - obs.view(-1, 1, 1, 1)) ** 2).sum(-1)
+
+    def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
+        return keypoints_2d(angles, self.body, self.camera)
 
 
 def test_video_iterator_and_appearance() -> None:
     frames = [torch.full((3, 24, 32), 0.1 * i) for i in range(6)]
     lik = FakeImageLikelihood()
     init = torch.zeros(2, 4)
-    res = Tracker(up_down_model(), lik, n_particles=32, distortion=False).track(iter(frames), init)
+    res = Tracker(up_down_model(), lik, n_particles=32).track(iter(frames), init)
     assert res.angles.shape == (1, 6, 2, 4)
     assert res.keypoints is not None and res.keypoints.shape == (1, 6, 2, 3, 2)
     assert lik.fitted is not None and lik.fitted[0].shape == (3, 24, 32)
     assert torch.equal(lik.fitted[1], init)
-    assert set(lik.distortion_seen) == {False}
     # uint8 video tensor (T, 3, H, W) works too and is scaled to [0, 1]
     vid = (torch.stack(frames) * 255).clamp(0, 255).to(torch.uint8)
     res2 = Tracker(up_down_model(), FakeImageLikelihood(), n_particles=32).track(vid, init)
     assert res2.angles.shape == (1, 6, 2, 4)
+
+
+class Duck:
+    """Has the methods but does not declare the contract."""
+
+    def prepare(self, x: torch.Tensor) -> torch.Tensor:
+        return x
+
+    def log_likelihood_arms(self, angles: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return angles.sum(-1)
+
+
+def test_likelihood_must_implement_the_contract() -> None:
+    truth, _ = up_down_truth(5)
+    with pytest.raises(ConfigError, match="MeasurementModel"):
+        Tracker(up_down_model(), Duck(), n_particles=8).track(truth, truth[0])  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="DynamicsModel"):
+        Tracker(up_down_model(), AngleLikelihood(0.1), dynamics=object()).track(  # type: ignore[arg-type]
+            truth, truth[0]
+        )
 
 
 def test_bad_input() -> None:
@@ -331,8 +350,6 @@ def test_factor_arms_modes_agree_in_quality(seed: int) -> None:
     )
     assert rmse(split.angles[0], truth) < 0.08 and rmse(joint.angles[0], truth) < 0.1
     assert rmse(split.angles[0], truth) <= rmse(joint.angles[0], truth) + 0.01
-    with pytest.raises(ConfigError, match="factor_arms"):
-        Tracker(up_down_model(), DeadFrames(set()), factor_arms=True).track(obs, truth[0])
 
 
 @pytest.mark.parametrize("factor_arms", [True, False])

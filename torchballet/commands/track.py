@@ -159,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from torchballet.body import ArmBody, Camera
     from torchballet.learn.model import MotionModel
-    from torchballet.likelihood.image import ImageLikelihood
+    from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
     from torchballet.render.io import read_video
     from torchballet.track import Tracker
 
@@ -178,14 +178,9 @@ def _run(args: argparse.Namespace) -> int:
     t, _, h, w = frames.shape
     body = ArmBody()
     camera = Camera.fit_to_image(body, h, w, yaw=math.radians(args.yaw))
-    lik = ImageLikelihood(body, camera)
+    lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=not args.no_distortion))
     tracker = Tracker(
-        model,
-        lik,
-        n_particles=args.particles,
-        dynamics=args.dynamics,
-        distortion=not args.no_distortion,
-        seed=args.seed,
+        model, lik, n_particles=args.particles, dynamics=args.dynamics, seed=args.seed
     )
     res = tracker.track(frames, init, progress=False if args.no_progress else None)
     out.mkdir(parents=True, exist_ok=True)

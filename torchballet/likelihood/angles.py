@@ -23,6 +23,7 @@ import torch
 
 from torchballet._checks import as_float_tensor, check_shape
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.track.contracts import MeasurementModel
 
 __all__ = [
     "AngleLikelihood",
@@ -219,7 +220,7 @@ def aligned_mean(
     return ref + torch.einsum("bpa,bpaj->baj", w, r)
 
 
-class AngleLikelihood:
+class AngleLikelihood(MeasurementModel):
     """Measurement model of noisy joint-angle observations (missing entries as NaN).
 
     Args:

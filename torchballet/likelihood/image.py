@@ -17,7 +17,7 @@ from typing import NamedTuple
 import torch
 
 from torchballet._checks import check_finite, check_shape
-from torchballet.body.camera import Camera
+from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.body.projection import LimbProjection, project_limbs, torso_lines
 from torchballet.errors import ConfigError, NotFittedError, ShapeError
@@ -34,6 +34,7 @@ from torchballet.likelihood.texture import (
     colour_features,
     texture_log_likelihood,
 )
+from torchballet.track.contracts import MeasurementModel
 
 __all__ = ["ImageLikelihoodConfig", "Observation", "LikelihoodTerms", "ImageLikelihood"]
 
@@ -68,6 +69,8 @@ class ImageLikelihoodConfig:
         chunk_size: most particles (``B * P``) scored in one pass; larger sets go in
             chunks of particles so the intermediates stay in cache (results agree up to
             the pruning bound).
+        distortion: blend each limb's term by the distortion factor (section 3.3), so
+            a foreshortened limb's measurement counts less.
     """
 
     canny_low: float = 0.08
@@ -90,6 +93,7 @@ class ImageLikelihoodConfig:
     texture_weight: float = 1.0
     kl_eps: float = 1e-3
     chunk_size: int = 4096
+    distortion: bool = True
 
     def __post_init__(self) -> None:
         positive = {
@@ -171,7 +175,7 @@ class LikelihoodTerms(NamedTuple):
     length_ratio: torch.Tensor
 
 
-class ImageLikelihood:
+class ImageLikelihood(MeasurementModel):
     """Edge (virtual springs) x texture (block histograms, KL) likelihood of arm poses.
 
     Args:
@@ -312,24 +316,53 @@ class ImageLikelihood:
         return LikelihoodTerms(edge_total, texture_total, edge, texture, ratio)
 
     def log_likelihood(
-        self, angles: torch.Tensor, observation: Observation, distortion: bool = True
+        self, angles: torch.Tensor, observation: Observation, distortion: bool | None = None
     ) -> torch.Tensor:
         """Log-likelihood of every particle of every video.
 
         Args:
             angles: particles, radians, shape :math:`(B, P, A=2, J=4)`.
             observation: from :meth:`prepare` on the ``B`` frames.
-            distortion: apply the distortion factor (section 3.3).
+            distortion: apply the distortion factor (section 3.3); ``None`` follows
+                ``config.distortion``.
 
         Returns:
             log-likelihoods with shape :math:`(B, P)`, differentiable w.r.t. ``angles``.
         """
+        return self.log_likelihood_arms(angles, observation, distortion).sum(-1)
+
+    def log_likelihood_arms(
+        self, angles: torch.Tensor, observation: Observation, distortion: bool | None = None
+    ) -> torch.Tensor:
+        """Per-arm log-likelihood: each arm's two limbs (upper arm, forearm) summed.
+
+        Args:
+            angles: particles, radians, shape :math:`(B, P, A=2, J=4)`.
+            observation: from :meth:`prepare` on the ``B`` frames.
+            distortion: as in :meth:`log_likelihood`.
+
+        Returns:
+            log values :math:`(B, P, A)`, differentiable w.r.t. ``angles``.
+        """
         self._check(angles, observation)
         edge, texture, ratio = self._limb_terms(angles, observation)
-        per_limb = edge + texture
-        if distortion:
+        per_limb = edge + texture  # (B, P, 4): R upper, R fore, L upper, L fore
+        if self.config.distortion if distortion is None else distortion:
             per_limb = apply_distortion(per_limb, ratio)
-        return per_limb.sum(-1)
+        return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
+
+    def initialize(self, first_observation: torch.Tensor, pose: torch.Tensor) -> None:
+        """Learn the appearance from the first frame of video 0 at its pose.
+
+        Args:
+            first_observation: frames :math:`(B, 3, H, W)`.
+            pose: radians :math:`(B, A, J)`.
+        """
+        self.fit_appearance(first_observation[0], pose[0])
+
+    def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
+        """Shoulder, elbow, wrist pixels :math:`(B, T, A, 3, 2)` of poses :math:`(B, T, A, J)`."""
+        return keypoints_2d(angles, self.body, self.camera)
 
     def _limb_terms(
         self, angles: torch.Tensor, obs: Observation

@@ -86,7 +86,7 @@ def run_demo(
     from torchballet.body import ArmBody, Camera, keypoints_2d
     from torchballet.data import synthetic_ballet
     from torchballet.learn import fit_clips
-    from torchballet.likelihood import ImageLikelihood
+    from torchballet.likelihood import ImageLikelihood, ImageLikelihoodConfig
     from torchballet.render import render_video
     from torchballet.render.io import write_video
     from torchballet.render.overlay import draw_overlay
@@ -143,10 +143,8 @@ def run_demo(
             ("constant_velocity", "constant_velocity", True),
             ("mixture_no_distortion", "mixture", False),
         ):
-            lik = ImageLikelihood(body, cam)
-            tracker = Tracker(
-                model, lik, n_particles=cfg.n_particles, dynamics=dyn, distortion=dist, seed=seed
-            )
+            lik = ImageLikelihood(body, cam, ImageLikelihoodConfig(distortion=dist))
+            tracker = Tracker(model, lik, n_particles=cfg.n_particles, dynamics=dyn, seed=seed)
             t0 = time.perf_counter()
             res = tracker.track(frames, truth_angles[0])
             dt = time.perf_counter() - t0

@@ -1,22 +1,13 @@
-"""Tracking: resampling schemes, particle dynamics, the batched filter, the Tracker."""
+"""Tracking: the contracts, resampling schemes, particle dynamics, the filter, the Tracker."""
 
-from torchballet.track.dynamics import (
+from torchballet.track.constant_velocity import (
     ConstantVelocityConfig,
     ConstantVelocityDynamics,
     ConstantVelocityState,
-    MixtureConfig,
-    MixtureDynamics,
-    MixtureState,
 )
-from torchballet.track.filter import (
-    MeasurementModel,
-    StepResult,
-    arm_factored_step,
-    condensation_step,
-    gather_particles,
-    gather_particles_per_arm,
-    reweight,
-)
+from torchballet.track.contracts import DynamicsModel, MeasurementModel
+from torchballet.track.filter import StepResult, condensation_step, gather_particles, reweight
+from torchballet.track.mixture import MixtureConfig, MixtureDynamics, MixtureState
 from torchballet.track.resampling import (
     RESAMPLERS,
     effective_sample_size,
@@ -33,17 +24,16 @@ __all__ = [
     "Tracker",
     "TrackResult",
     "segments_from_probs",
+    "MeasurementModel",
+    "DynamicsModel",
     "MixtureDynamics",
     "MixtureConfig",
     "MixtureState",
     "ConstantVelocityDynamics",
     "ConstantVelocityConfig",
     "ConstantVelocityState",
-    "MeasurementModel",
     "StepResult",
     "condensation_step",
-    "arm_factored_step",
-    "gather_particles_per_arm",
     "gather_particles",
     "reweight",
     "RESAMPLERS",

@@ -15,61 +15,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, NamedTuple, Protocol, TypeVar, runtime_checkable
+from typing import Any, NamedTuple, TypeVar
 
 import torch
 
-from torchballet.track.resampling import Resampler, normalize_log_weights, resample_if_needed
+from torchballet.track.resampling import (
+    Resampler,
+    ess_of_normalized,
+    normalize_log_weights,
+    resample_if_needed,
+)
 
-__all__ = [
-    "MeasurementModel",
-    "DynamicsModel",
-    "StepResult",
-    "gather_particles",
-    "reweight",
-    "condensation_step",
-    "gather_particles_per_arm",
-    "arm_factored_step",
-]
+__all__ = ["StepResult", "gather_particles", "reweight", "condensation_step"]
 
 S = TypeVar("S", bound=tuple)  # a NamedTuple of tensors with leading dims (B, P)
-
-
-@runtime_checkable
-class MeasurementModel(Protocol):
-    """What the filter needs of a likelihood.
-
-    ``prepare`` turns one time step's raw observations of the ``B`` videos (frames
-    ``(B, 3, H, W)``, or joint angles ``(B, A, J)``) into whatever ``log_likelihood``
-    reads; ``log_likelihood`` scores particle angles ``(B, P, A, J)`` and returns log
-    values ``(B, P)``.
-    """
-
-    def prepare(self, observations: Any) -> Any:
-        """Per-frame precomputation for the ``B`` videos."""
-        ...
-
-    def log_likelihood(self, angles: torch.Tensor, observation: Any) -> torch.Tensor:
-        """Log-likelihood ``(B, P)`` of particle angles ``(B, P, A, J)``."""
-        ...
-
-
-class DynamicsModel(Protocol[S]):
-    """What the filter needs of the dynamics: start, move, and read angles."""
-
-    def initialize(
-        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None
-    ) -> S:
-        """Particles around ``init_angles`` ``(B, A, J)``."""
-        ...
-
-    def predict(self, state: S, generator: torch.Generator | None) -> S:
-        """One frame of the dynamics."""
-        ...
-
-    def angles(self, state: S) -> torch.Tensor:
-        """Joint angles ``(B, P, A, J)`` of the particles."""
-        ...
 
 
 class StepResult(NamedTuple):
@@ -96,11 +55,19 @@ class StepResult(NamedTuple):
     resampled: torch.Tensor
 
 
-def _gather_dim1(state: S, indices: torch.Tensor) -> S:
-    """``field[b, i, ...] = old[b, indices[b, i, ...], ...]`` for every field.
+def gather_particles(state: S, indices: torch.Tensor) -> S:
+    """Select particles by ancestor index in every field of a particle state.
 
-    ``indices`` covers the leading dims of each field (``(B, P)`` or ``(B, P, A)``)
-    and is broadcast over the rest; ``None`` fields stay ``None``.
+    ``indices`` covers the leading dims of each field, :math:`(B, P)` (whole
+    particles) or :math:`(B, P, A)` (each arm on its own), and is broadcast over the
+    rest; ``None`` fields stay ``None``.
+
+    Args:
+        state: a NamedTuple of tensors, each with leading dims :math:`(B, P, ...)`.
+        indices: ancestor indices :math:`(B, P)` or :math:`(B, P, A)`.
+
+    Returns:
+        the state with ``field[b, i, a] = old_field[b, indices[b, i, a], a]``.
     """
     n = indices.dim()
     out: list[Any] = []
@@ -111,19 +78,6 @@ def _gather_dim1(state: S, indices: torch.Tensor) -> S:
         idx = indices.reshape(*indices.shape, *([1] * (t.dim() - n)))
         out.append(torch.gather(t, 1, idx.expand(*indices.shape, *t.shape[n:])))
     return type(state)(*out)
-
-
-def gather_particles(state: S, indices: torch.Tensor) -> S:
-    """Select particles by ancestor index in every field of a particle state.
-
-    Args:
-        state: a NamedTuple of tensors, each with leading dims :math:`(B, P, ...)`.
-        indices: ancestor indices with shape :math:`(B, P)`.
-
-    Returns:
-        the state with ``field[b, i] = old_field[b, indices[b, i]]``.
-    """
-    return _gather_dim1(state, indices)
 
 
 def reweight(
@@ -166,85 +120,47 @@ def condensation_step(
 ) -> StepResult:
     """One batched CONDENSATION step: predict, weight, normalise, resample.
 
+    With log-weights :math:`(B, P)` whole particles are weighted. With :math:`(B, P, A)`
+    each arm has its own weight: when the likelihood factorises over the arms
+    (``log p(z | x) = sum_a l_a(x_a)``) and so do the dynamics, the arms are
+    independent filters that share the frames, each weighted by its own term and
+    resampled on its own, so ``P`` particles per arm cover ``P^2`` joint poses.
+
     Args:
-        state: particles, a NamedTuple of tensors with leading dims :math:`(B, P)`.
-        log_weights: their log-weights with shape :math:`(B, P)`.
-        log_likelihood: scores a state, returning :math:`(B, P)` log values.
+        state: particles, a NamedTuple of tensors with leading dims :math:`(B, P)`
+            (or :math:`(B, P, A)`).
+        log_weights: their log-weights :math:`(B, P)` or :math:`(B, P, A)`.
+        log_likelihood: scores a state, returning log values shaped like ``log_weights``.
         predict: the dynamics for one frame; ``None`` skips prediction (first frame).
         resampler: resampling scheme name or function.
-        ess_threshold: resample rows with ESS below ``ess_threshold * P``.
+        ess_threshold: resample rows (an arm of a video) with ESS below
+            ``ess_threshold * P``.
         generator: source of randomness for resampling (the caller's closures use
             their own, usually the same one).
 
     Returns:
-        the :class:`StepResult`.
+        the :class:`StepResult`; ``ess``, ``degenerate`` and ``resampled`` are
+        :math:`(B,)` or :math:`(B, A)`, ``log_evidence`` :math:`(B,)` (summed over arms).
     """
     if predict is not None:
         state = predict(state)
     ll = log_likelihood(state)
-    post, evidence, degenerate = reweight(log_weights, ll)
-    ess = torch.exp(-torch.logsumexp(2.0 * post, dim=-1))
+    per_arm = log_weights.dim() == 3
+    if per_arm:
+        b, p, a = log_weights.shape
+        rows = log_weights.permute(0, 2, 1).reshape(b * a, p)
+        ll = ll.permute(0, 2, 1).reshape(b * a, p)
+    else:
+        rows = log_weights
+    post, evidence, degenerate = reweight(rows, ll)
+    ess = ess_of_normalized(post)
     idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
-    next_state = gather_particles(state, idx) if bool(resampled.any()) else state
-    return StepResult(state, post, next_state, next_lw, evidence, ess, degenerate, resampled)
-
-
-def gather_particles_per_arm(state: S, indices: torch.Tensor) -> S:
-    """Select particles by ancestor index separately for each arm.
-
-    Args:
-        state: a NamedTuple of tensors, each with leading dims :math:`(B, P, A, ...)`.
-        indices: per-arm ancestor indices with shape :math:`(B, P, A)`.
-
-    Returns:
-        the state with ``field[b, i, a] = old_field[b, indices[b, i, a], a]``.
-    """
-    return _gather_dim1(state, indices)
-
-
-def arm_factored_step(
-    state: S,
-    log_weights: torch.Tensor,
-    *,
-    log_likelihood: Callable[[S], torch.Tensor],
-    predict: Callable[[S], S] | None = None,
-    resampler: str | Resampler = "systematic",
-    ess_threshold: float = 0.5,
-    generator: torch.Generator | None = None,
-) -> StepResult:
-    """A CONDENSATION step with one weight per particle *and arm*.
-
-    When the likelihood factorises over the arms (``log p(z | x) = sum_a l_a(x_a)``)
-    and so do the dynamics, the two arms are independent filters that share the
-    frames: each arm is weighted by its own term and resampled on its own, so ``P``
-    particles per arm cover ``P^2`` joint poses instead of ``P``.
-
-    Args:
-        state: particles, a NamedTuple of tensors with leading dims :math:`(B, P, A)`.
-        log_weights: per-arm log-weights :math:`(B, P, A)`.
-        log_likelihood: scores a state, returning per-arm log values :math:`(B, P, A)`.
-        predict: the dynamics for one frame; ``None`` skips prediction.
-        resampler: resampling scheme name or function.
-        ess_threshold: resample an arm's particles when its ESS < ``ess_threshold * P``.
-        generator: source of randomness for resampling.
-
-    Returns:
-        the :class:`StepResult` with ``log_weights`` :math:`(B, P, A)`, ``ess``,
-        ``degenerate`` and ``resampled`` :math:`(B, A)`, ``log_evidence`` :math:`(B,)`
-        (summed over the arms).
-    """
-    if predict is not None:
-        state = predict(state)
-    ll = log_likelihood(state)
-    b, p, a = log_weights.shape
-    rows = log_weights.permute(0, 2, 1).reshape(b * a, p)
-    ll_rows = ll.permute(0, 2, 1).reshape(b * a, p)
-    post, evidence, degenerate = reweight(rows, ll_rows)
-    ess = torch.exp(-torch.logsumexp(2.0 * post, dim=-1))
-    idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
+    if not per_arm:
+        next_state = gather_particles(state, idx) if bool(resampled.any()) else state
+        return StepResult(state, post, next_state, next_lw, evidence, ess, degenerate, resampled)
     next_state = state
     if bool(resampled.any()):
-        next_state = gather_particles_per_arm(state, idx.reshape(b, a, p).permute(0, 2, 1))
+        next_state = gather_particles(state, idx.reshape(b, a, p).permute(0, 2, 1))
 
     def back(x: torch.Tensor) -> torch.Tensor:
         return x.reshape(b, a, p).permute(0, 2, 1)

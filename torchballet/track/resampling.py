@@ -64,8 +64,12 @@ def effective_sample_size(log_weights: torch.Tensor) -> torch.Tensor:
         >>> effective_sample_size(torch.zeros(3, 10))
         tensor([10., 10., 10.])
     """
-    lw = normalize_log_weights(log_weights)
-    return torch.exp(-torch.logsumexp(2.0 * lw, dim=-1))
+    return ess_of_normalized(normalize_log_weights(log_weights))
+
+
+def ess_of_normalized(log_weights: torch.Tensor) -> torch.Tensor:
+    """``1 / sum(w^2)`` of rows of normalised log-weights, :math:`(..., P) -> (...)`."""
+    return torch.exp(-torch.logsumexp(2.0 * log_weights, dim=-1))
 
 
 def _weights64(log_weights: torch.Tensor) -> torch.Tensor:
@@ -224,7 +228,7 @@ def resample_if_needed(
     fn = get_resampler(scheme) if isinstance(scheme, str) else scheme
     lw = normalize_log_weights(log_weights)
     b, p = lw.shape
-    ess = torch.exp(-torch.logsumexp(2.0 * lw, dim=-1))
+    ess = ess_of_normalized(lw)
     # threshold 1 must always resample, even with ESS == P up to rounding.
     do = (ess < threshold * p) | torch.tensor(threshold >= 1.0).expand(b)
     ident = torch.arange(p, device=lw.device).expand(b, p)

@@ -8,10 +8,10 @@ grows with ``T`` only by the per-frame outputs gathered in :class:`TrackResult`.
 
 from __future__ import annotations
 
-import inspect
+import functools
 import math
 import sys
-from collections.abc import Callable, Iterable, Iterator, Sized
+from collections.abc import Iterable, Iterator, Sized
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,16 +20,12 @@ import numpy as np
 import torch
 
 from torchballet._checks import as_float_tensor, check_finite
-from torchballet.body.camera import keypoints_2d
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel
-from torchballet.track.dynamics import (
-    ConstantVelocityConfig,
-    ConstantVelocityDynamics,
-    MixtureConfig,
-    MixtureDynamics,
-)
-from torchballet.track.filter import MeasurementModel, arm_factored_step, condensation_step
+from torchballet.track.constant_velocity import ConstantVelocityConfig, ConstantVelocityDynamics
+from torchballet.track.contracts import DynamicsModel, MeasurementModel
+from torchballet.track.filter import condensation_step
+from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.resampling import get_resampler
 
 __all__ = ["Tracker", "TrackResult", "segments_from_probs"]
@@ -47,7 +43,7 @@ class TrackResult:
     Attributes:
         angles: posterior-mean joint angles, radians, :math:`(B, T, A, J)`.
         keypoints: shoulder, elbow and wrist pixels :math:`(B, T, A, 3, 2)`, or ``None``
-            when the likelihood has no ``body`` and ``camera``.
+            when the likelihood has no camera (its ``keypoints`` returns ``None``).
         primitive_probs: likelihood-weighted share of particles in each primitive,
             :math:`(B, T, A, K)` (the paper's Fig. 6); ``None`` for constant velocity.
         segments: per video, per arm, runs ``(start, end, k)`` (end exclusive) of the
@@ -57,6 +53,8 @@ class TrackResult:
         log_evidence: ``log p(z_1..z_T)`` summed over non-degenerate frames, :math:`(B,)`.
         degenerate: frames where every particle (of an arm, when weighted separately)
             had likelihood 0, bool :math:`(B, T)`.
+        free_probs: posterior probability of the dynamics' generic ("free") mode per
+            frame and arm, :math:`(B, T, A)`; ``None`` when the dynamics has none.
     """
 
     angles: torch.Tensor
@@ -66,6 +64,7 @@ class TrackResult:
     ess: torch.Tensor
     log_evidence: torch.Tensor
     degenerate: torch.Tensor
+    free_probs: torch.Tensor | None = None
 
     @property
     def n_frames(self) -> int:
@@ -152,27 +151,26 @@ def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | 
 class Tracker:
     """Track both arms of ``B`` videos with a batched particle filter.
 
-    Hyper-parameters only; nothing is computed until :meth:`track`.
+    Hyper-parameters only; nothing is computed until :meth:`track`. The tracker
+    talks to the likelihood and the dynamics only through the contracts of
+    :mod:`torchballet.track.contracts`.
 
     Args:
         model: the learned motion model (only its tensors are read).
-        likelihood: a measurement model with ``prepare`` and ``log_likelihood``
-            (optionally ``fit_appearance``, ``body``, ``camera``, ``observation_ndim``).
+        likelihood: a :class:`~torchballet.track.contracts.MeasurementModel` (the
+            image likelihood for video, ``AngleLikelihood`` for noisy mocap).
         n_particles: ``P``.
-        dynamics: ``"mixture"`` (the learned primitives) or ``"constant_velocity"``.
-        distortion: passed to ``likelihood.log_likelihood`` when it takes it (the
-            paper's distortion factor of the image likelihood).
+        dynamics: ``"mixture"`` (the learned primitives), ``"constant_velocity"``,
+            or a :class:`~torchballet.track.contracts.DynamicsModel` instance.
         resampling: a scheme of :mod:`torchballet.track.resampling`.
         ess_threshold: resample a video's particles when ESS < ``ess_threshold * P``.
         seed: seed of the tracker's own generator, reset at every :meth:`track` call.
         mixture_config: hyper-parameters of the mixture dynamics.
         cv_config: hyper-parameters of the constant-velocity dynamics.
-        factor_arms: weight and resample each arm's particles on its own (both the
-            dynamics and the likelihood factorise over the arms, so ``P`` particles
-            per arm cover ``P^2`` joint poses). ``None`` does so whenever the likelihood
-            gives per-arm scores (``log_likelihood_arms``, or per-limb ``terms`` as
-            :class:`~torchballet.likelihood.image.ImageLikelihood` has); ``False``
-            always weights whole particles.
+        factor_arms: weight and resample each arm's particles on its own (the
+            contracts' likelihood and dynamics factorise over the arms, so ``P``
+            particles per arm cover ``P^2`` joint poses); ``False`` weights whole
+            particles by the joint log-likelihood.
 
     Example:
         >>> from torchballet.likelihood.angles import AngleLikelihood
@@ -190,20 +188,18 @@ class Tracker:
         model: MotionModel,
         likelihood: MeasurementModel,
         n_particles: int = 512,
-        dynamics: str = "mixture",
-        distortion: bool = True,
+        dynamics: str | DynamicsModel[Any] = "mixture",
         resampling: str = "systematic",
         ess_threshold: float = 0.5,
         seed: int = 0,
         mixture_config: MixtureConfig | None = None,
         cv_config: ConstantVelocityConfig | None = None,
-        factor_arms: bool | None = None,
+        factor_arms: bool = True,
     ) -> None:
         self.model = model
         self.likelihood = likelihood
         self.n_particles = n_particles
         self.dynamics = dynamics
-        self.distortion = distortion
         self.resampling = resampling
         self.ess_threshold = ess_threshold
         self.seed = seed
@@ -211,56 +207,45 @@ class Tracker:
         self.cv_config = cv_config
         self.factor_arms = factor_arms
 
+    def __repr__(self) -> str:
+        dyn = self.dynamics if isinstance(self.dynamics, str) else type(self.dynamics).__name__
+        return (
+            f"Tracker(likelihood={type(self.likelihood).__name__}, dynamics={dyn!r}, "
+            f"n_particles={self.n_particles}, K={self.model.n_primitives}, seed={self.seed})"
+        )
+
     def _validate(self) -> None:
-        if not (isinstance(self.n_particles, int) and self.n_particles >= 1):
-            raise ConfigError(f"n_particles must be a positive int, got {self.n_particles!r}")
-        if self.dynamics not in _DYNAMICS:
-            raise ConfigError(f"unknown dynamics {self.dynamics!r}; valid: {', '.join(_DYNAMICS)}")
+        p = self.n_particles
+        if isinstance(p, bool) or not isinstance(p, int) or p < 1:
+            raise ConfigError(f"n_particles must be a positive int, got {p!r}")
+        if isinstance(self.dynamics, str):
+            if self.dynamics not in _DYNAMICS:
+                raise ConfigError(
+                    f"unknown dynamics {self.dynamics!r}; valid: {', '.join(_DYNAMICS)} "
+                    f"or a DynamicsModel"
+                )
+        elif not isinstance(self.dynamics, DynamicsModel):
+            raise ConfigError(
+                f"dynamics must be a name or a DynamicsModel, got {type(self.dynamics).__name__}"
+            )
+        if not isinstance(self.likelihood, MeasurementModel):
+            raise ConfigError(
+                "likelihood must implement torchballet.track.contracts.MeasurementModel, "
+                f"got {type(self.likelihood).__name__}"
+            )
         get_resampler(self.resampling)
         if not 0.0 <= self.ess_threshold <= 1.0:
             raise ConfigError(f"ess_threshold must be in [0, 1], got {self.ess_threshold}")
-        for name in ("prepare", "log_likelihood"):
-            if not callable(getattr(self.likelihood, name, None)):
-                raise ConfigError(f"the likelihood has no {name}() method")
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ConfigError(f"seed must be an int in [0, 2**63), got {seed!r}")
 
-    def _make_dynamics(self) -> MixtureDynamics | ConstantVelocityDynamics:
+    def _make_dynamics(self) -> DynamicsModel[Any]:
+        if not isinstance(self.dynamics, str):
+            return self.dynamics
         if self.dynamics == "mixture":
             return MixtureDynamics(self.model, self.mixture_config)
         return ConstantVelocityDynamics(self.cv_config, n_joints=self.model.n_joints)
-
-    def _likelihood_kwargs(self) -> dict[str, Any]:
-        try:
-            params = inspect.signature(self.likelihood.log_likelihood).parameters
-        except (TypeError, ValueError):
-            return {}
-        takes = "distortion" in params or any(
-            p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()
-        )
-        return {"distortion": self.distortion} if takes else {}
-
-    def _arm_scorer(
-        self, kwargs: dict[str, Any]
-    ) -> Callable[[torch.Tensor, Any], torch.Tensor] | None:
-        """Per-arm log-likelihood ``(angles (B, P, A, J), obs) -> (B, P, A)``, if any."""
-        lik = self.likelihood
-        per_arm = getattr(lik, "log_likelihood_arms", None)
-        if callable(per_arm):
-            return lambda a, o: per_arm(a, o, **kwargs)
-        terms = getattr(lik, "terms", None)
-        if not callable(terms):
-            return None
-        from torchballet.likelihood.distortion import apply_distortion
-
-        distortion = self.distortion
-
-        def score(angles: torch.Tensor, obs: Any) -> torch.Tensor:
-            tm = terms(angles, obs, distortion=False)
-            per_limb = tm.edge_limbs + tm.texture_limbs  # (B, P, 4): R upper, R fore, L ...
-            if distortion:
-                per_limb = apply_distortion(per_limb, tm.length_ratio)
-            return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
-
-        return score
 
     def track(
         self,
@@ -279,9 +264,8 @@ class Tracker:
                 by all videos) or :math:`(B, A, J)`.
             progress: show a tqdm bar; ``None`` shows it for 300+ frames on a terminal.
 
-        The likelihood's ``fit_appearance`` (when it has one) is called once, on the
-        first frame of video 0 at its initial pose: one appearance model serves all
-        ``B`` videos, so batch videos of the same dancer and lighting.
+        The likelihood's ``initialize`` is called once, on the first frames at the
+        initial poses (the image likelihood learns its appearance there).
 
         Returns:
             the :class:`TrackResult`.
@@ -304,19 +288,18 @@ class Tracker:
                 f"{tuple(as_float_tensor(init_angles, 'init_angles').shape)}"
             )
         check_finite(init, "init_angles")
-        ndim = int(getattr(lik, "observation_ndim", 3))
-        frames, b_video, n_frames = _frame_source(video, ndim)
+        frames, b_video, n_frames = _frame_source(video, int(lik.observation_ndim))
         p = self.n_particles
         gen = torch.Generator().manual_seed(int(self.seed))
-        kwargs = self._likelihood_kwargs()
-        arm_score = self._arm_scorer(kwargs) if self.factor_arms is not False else None
-        if self.factor_arms and arm_score is None:
-            raise ConfigError(
-                "factor_arms=True needs a likelihood with log_likelihood_arms() or terms()"
-            )
-        k = int(dyn.n_primitives)
-        # Importance factors of a defensive jump proposal (MixtureConfig.jump_prior).
-        correction = getattr(dyn, "log_weight_correction", None)
+        per_arm = bool(self.factor_arms)
+
+        def score(s: Any, obs: Any) -> torch.Tensor:
+            fix = dyn.log_weight_correction(s)
+            if per_arm:
+                ll = lik.log_likelihood_arms(dyn.angles(s), obs)
+                return ll if fix is None else ll + fix.to(ll.dtype)
+            ll = lik.log_likelihood(dyn.angles(s), obs)
+            return ll if fix is None else ll + fix.sum(-1).to(ll.dtype)
 
         show = (
             progress
@@ -331,9 +314,9 @@ class Tracker:
 
         angles_out: list[torch.Tensor] = []
         probs_out: list[torch.Tensor] = []
+        free_out: list[torch.Tensor] = []
         ess_out: list[torch.Tensor] = []
         degen_out: list[torch.Tensor] = []
-        mean_fn = getattr(lik, "posterior_mean", None)
         state: Any = None
         lw = torch.empty(0)
         log_evidence = torch.zeros(0)
@@ -349,30 +332,17 @@ class Tracker:
                         f"init_angles has B={init.shape[0]} but the video has B={b}; give one "
                         f"(A, J) pose for all or one per video"
                     )
-                fit = getattr(lik, "fit_appearance", None)
-                if callable(fit):
-                    # One appearance model serves all B videos: fitted on video 0.
-                    fit(frame[0], init[0])
+                lik.initialize(frame, init)
                 state = dyn.initialize(init, p, gen)
-                lw = torch.full((b, p, 2) if arm_score else (b, p), -math.log(p))
+                lw = torch.full((b, p, 2) if per_arm else (b, p), -math.log(p))
                 log_evidence = torch.zeros(b, dtype=torch.float64)
             elif b != init.shape[0]:
                 raise ShapeError(f"frame {t} has batch {b}, earlier frames had {init.shape[0]}")
             obs = lik.prepare(frame)
-
-            def score(s: Any, obs: Any = obs) -> torch.Tensor:
-                fix = correction(s) if correction is not None else None
-                if arm_score is not None:
-                    ll = arm_score(dyn.angles(s), obs)
-                    return ll if fix is None else ll + fix.to(ll.dtype)
-                ll = lik.log_likelihood(dyn.angles(s), obs, **kwargs)
-                return ll if fix is None else ll + fix.sum(-1).to(ll.dtype)
-
-            step = arm_factored_step if arm_score is not None else condensation_step
-            res = step(
+            res = condensation_step(
                 state,
                 lw,
-                log_likelihood=score,
+                log_likelihood=functools.partial(score, obs=obs),
                 predict=None if t == 0 else (lambda s: dyn.predict(s, gen)),
                 resampler=self.resampling,
                 ess_threshold=self.ess_threshold,
@@ -382,17 +352,16 @@ class Tracker:
             if w.dim() == 2:
                 w = w.unsqueeze(-1).expand(b, p, 2)
             particles = dyn.angles(res.state).float()
-            if callable(mean_fn):
-                # The likelihood knows the angles' topology (wrap, Euler branches):
-                # average on the branch of the previous estimate.
-                prev = angles_out[-1] if angles_out else init.float()
-                angles_out.append(mean_fn(particles, w, prev))
-            else:
-                angles_out.append(torch.einsum("bpa,bpaj->baj", w, particles))
-            if isinstance(dyn, MixtureDynamics):
-                prim = dyn.primitive(res.state).transpose(1, 2)  # (B, A, P)
-                pr = torch.zeros(b, 2, k).scatter_add_(2, prim, w.transpose(1, 2).contiguous())
+            # The likelihood knows the angles' topology (wrap, Euler branches): it
+            # averages on the branch of the previous estimate.
+            prev = angles_out[-1] if angles_out else init.float()
+            angles_out.append(lik.posterior_mean(particles, w, prev))
+            pr = dyn.primitive_probs(res.state, w)
+            if pr is not None:
                 probs_out.append(pr)
+            fr = dyn.free_probs(res.state, w)
+            if fr is not None:
+                free_out.append(fr)
             ess = res.ess.float()
             ess_out.append(ess.amin(-1) if ess.dim() == 2 else ess)
             degen = res.degenerate
@@ -408,10 +377,6 @@ class Tracker:
 
         angles = torch.stack(angles_out, dim=1)
         probs = torch.stack(probs_out, dim=1) if probs_out else None
-        body, camera = getattr(lik, "body", None), getattr(lik, "camera", None)
-        keypoints = (
-            keypoints_2d(angles, body, camera) if body is not None and camera is not None else None
-        )
         segments = (
             segments_from_probs(probs)
             if probs is not None
@@ -419,10 +384,11 @@ class Tracker:
         )
         return TrackResult(
             angles=angles,
-            keypoints=keypoints,
+            keypoints=lik.keypoints(angles),
             primitive_probs=probs,
             segments=segments,
             ess=torch.stack(ess_out, dim=1),
             log_evidence=log_evidence,
             degenerate=torch.stack(degen_out, dim=1),
+            free_probs=torch.stack(free_out, dim=1) if free_out else None,
         )

@@ -1,4 +1,4 @@
-"""Particle dynamics: the learned primitive mixture and a constant-velocity baseline.
+"""Particle dynamics of the learned primitive mixture.
 
 :class:`MixtureDynamics` is the paper's motion model as a particle prior (section 4):
 each arm of each particle is in one primitive ``k`` at a phase in ``[0, 1)`` with a
@@ -7,8 +7,7 @@ speed factor ``s``; within a primitive the angles follow the learned dynamics
 mean trajectory at the current phase; at the primitive's end the next one is drawn
 from the transition matrix. Both arms share one model (the left arm is mirrored).
 
-:class:`ConstantVelocityDynamics` is the baseline of section 4.1: angles plus a
-velocity, both disturbed by Gaussian noise.
+The generic baseline lives in :mod:`torchballet.track.constant_velocity`.
 
 Everything is vectorised over ``B`` videos, ``P`` particles and ``A`` arms.
 """
@@ -21,19 +20,12 @@ from typing import NamedTuple
 
 import torch
 
-from torchballet._checks import check_finite, check_shape
+from torchballet._checks import check_finite
 from torchballet.errors import ConfigError, ShapeError
 from torchballet.learn.model import MotionModel
+from torchballet.track.contracts import DynamicsModel, check_init_angles
 
-__all__ = [
-    "MixtureConfig",
-    "MixtureState",
-    "MixtureDynamics",
-    "ConstantVelocityConfig",
-    "ConstantVelocityState",
-    "ConstantVelocityDynamics",
-    "mean_at_phase",
-]
+__all__ = ["MixtureConfig", "MixtureState", "MixtureDynamics", "mean_at_phase"]
 
 
 @dataclass(frozen=True)
@@ -231,14 +223,7 @@ def mean_at_phase(
     return m_lo + frac * (m_hi - m_lo)
 
 
-def _check_init(init_angles: torch.Tensor, n_joints: int, n_particles: int) -> None:
-    check_shape(init_angles, ("B", 2, n_joints), "init_angles")
-    check_finite(init_angles, "init_angles")
-    if n_particles < 1:
-        raise ConfigError(f"n_particles must be >= 1, got {n_particles}")
-
-
-class MixtureDynamics:
+class MixtureDynamics(DynamicsModel[MixtureState]):
     """The learned primitive mixture as particle dynamics, one discrete state per arm.
 
     Per frame and arm: the speed walks ``s ~ N(s_prev, sigma_s)`` (clamped positive);
@@ -334,7 +319,7 @@ class MixtureDynamics:
         Returns:
             the :class:`MixtureState` with tensors :math:`(B, P, A, ...)`.
         """
-        _check_init(init_angles, self.n_joints, n_particles)
+        check_init_angles(init_angles, self.n_joints, n_particles)
         c = self.config
         init = init_angles.to(self.dtype)
         b, a, j = init.shape
@@ -557,95 +542,14 @@ class MixtureDynamics:
         """Primitive index per particle and arm, long :math:`(B, P, A)`."""
         return state.primitive
 
-
-@dataclass(frozen=True)
-class ConstantVelocityConfig:
-    """Hyper-parameters of :class:`ConstantVelocityDynamics`.
-
-    Attributes:
-        position_std: radians of noise on the angles per frame.
-        velocity_std: radians per frame of noise on the velocity per frame.
-        damping: factor in ``[0, 1]`` on the velocity each frame (1 = constant velocity).
-        init_std: radians of jitter around the initial angles.
-    """
-
-    position_std: float = 0.03
-    velocity_std: float = 0.01
-    damping: float = 1.0
-    init_std: float = 0.02
-
-    def __post_init__(self) -> None:
-        for name in ("position_std", "velocity_std", "init_std"):
-            v = getattr(self, name)
-            if not (v >= 0 and math.isfinite(v)):
-                raise ConfigError(f"ConstantVelocityConfig.{name} must be >= 0, got {v}")
-        if not 0.0 <= self.damping <= 1.0:
-            raise ConfigError(
-                f"ConstantVelocityConfig.damping must be in [0, 1], got {self.damping}"
-            )
-
-
-class ConstantVelocityState(NamedTuple):
-    """Particles of the constant-velocity baseline.
-
-    Attributes:
-        angles: joint angles, radians, :math:`(B, P, A, J)`.
-        velocity: radians per frame, :math:`(B, P, A, J)`.
-    """
-
-    angles: torch.Tensor
-    velocity: torch.Tensor
-
-
-class ConstantVelocityDynamics:
-    """Constant-velocity baseline (section 4.1): ``theta += v + e``, ``v += u``.
-
-    Args:
-        config: hyper-parameters; defaults when ``None``.
-        n_joints: ``J``.
-        dtype: floating type of the particle tensors.
-    """
-
-    n_primitives = 0
-
-    def __init__(
-        self,
-        config: ConstantVelocityConfig | None = None,
-        n_joints: int = 4,
-        dtype: torch.dtype = torch.float32,
-    ) -> None:
-        self.config = config or ConstantVelocityConfig()
-        self.n_joints = n_joints
-        self.dtype = dtype
-
-    def initialize(
-        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None = None
-    ) -> ConstantVelocityState:
-        """Particles around the initial angles, at rest.
+    def primitive_probs(self, state: MixtureState, weights: torch.Tensor) -> torch.Tensor:
+        """Weighted share of each arm's particles in each primitive, :math:`(B, A, K)`.
 
         Args:
-            init_angles: radians with shape :math:`(B, A, J)`.
-            n_particles: ``P``.
-            generator: source of randomness.
+            state: the weighted particles.
+            weights: normalised per-arm weights :math:`(B, P, A)`.
         """
-        _check_init(init_angles, self.n_joints, n_particles)
-        init = init_angles.to(self.dtype)
-        b, a, j = init.shape
-        noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
-        angles = init.unsqueeze(1) + self.config.init_std * noise
-        return ConstantVelocityState(angles, torch.zeros_like(angles))
-
-    def predict(
-        self, state: ConstantVelocityState, generator: torch.Generator | None = None
-    ) -> ConstantVelocityState:
-        """Advance every particle by one frame."""
-        c = self.config
-        th, v = state
-        u = torch.randn(v.shape, generator=generator, dtype=v.dtype)
-        e = torch.randn(th.shape, generator=generator, dtype=th.dtype)
-        v = c.damping * v + c.velocity_std * u
-        return ConstantVelocityState(th + v + c.position_std * e, v)
-
-    def angles(self, state: ConstantVelocityState) -> torch.Tensor:
-        """Joint angles :math:`(B, P, A, J)` of the particles."""
-        return state.angles
+        b, _, a = weights.shape
+        prim = state.primitive.transpose(1, 2)  # (B, A, P)
+        out = torch.zeros(b, a, self.n_primitives, dtype=weights.dtype)
+        return out.scatter_add_(2, prim, weights.transpose(1, 2).contiguous())
