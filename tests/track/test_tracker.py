@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import pytest
 import torch
@@ -10,7 +10,7 @@ from torchballet.body import ArmBody, Camera, keypoints_2d
 from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
-from torchballet.track.contracts import MeasurementModel
+from torchballet.track.contracts import DynamicsModel, MeasurementModel
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
 
 L = 15  # frames per primitive
@@ -381,3 +381,40 @@ def test_jump_prior_discounts_jumped_particles(factor_arms: bool) -> None:
         errs[name] = rmse(res.angles[0, 1:], truth[1:])
     assert errs["prior"] > 2 * errs["proposal"]
     assert errs["proposal"] < errs["none"] + 0.05  # fewer effective particles, no bias
+
+
+class RandomWalkState(NamedTuple):
+    angles: torch.Tensor  # (B, P, A, J)
+
+
+class RandomWalk(DynamicsModel[RandomWalkState]):
+    """A user-written dynamics implementing only the three required methods."""
+
+    def initialize(
+        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None
+    ) -> RandomWalkState:
+        b, a, j = init_angles.shape
+        return RandomWalkState(init_angles.unsqueeze(1).expand(b, n_particles, a, j).clone())
+
+    def predict(self, state: RandomWalkState, generator: torch.Generator | None) -> RandomWalkState:
+        noise = torch.randn(state.angles.shape, generator=generator)
+        return RandomWalkState(state.angles + 0.05 * noise)
+
+    def angles(self, state: RandomWalkState) -> torch.Tensor:
+        return state.angles
+
+
+def test_user_dynamics_and_history(seed: int) -> None:
+    truth, _ = up_down_truth(30)
+    obs = noisy(truth, 0.05, seed)
+    res = Tracker(up_down_model(), AngleLikelihood(0.05), n_particles=128, seed=seed,
+                  dynamics=RandomWalk()).track(obs, truth[0], keep_history=True)
+    assert res.primitive_probs is None and res.free_probs is None
+    assert rmse(res.angles[0], truth) < 0.1  # follows the truth through the moves
+    assert res.history is not None and len(res.history) == 30
+    step = res.history[-1]
+    assert step.ancestors.shape == (1, 128, 2) and step.log_weights.shape == (1, 128, 2)
+    # the recorded weights reproduce the estimate
+    w = step.log_weights.exp()
+    est = torch.einsum("bpa,bpaj->baj", w, step.state.angles)
+    torch.testing.assert_close(est, res.angles[:, -1], atol=1e-5, rtol=1e-5)

@@ -43,6 +43,8 @@ class StepResult(NamedTuple):
         ess: effective sample size of ``log_weights`` :math:`(B,)`.
         degenerate: rows where every likelihood was ``-inf``/NaN :math:`(B,)` bool.
         resampled: rows that were resampled :math:`(B,)` bool.
+        ancestors: ancestor index of each particle of ``next_state`` in ``state``,
+            long, shaped like ``log_weights`` (identity where not resampled).
     """
 
     state: Any
@@ -53,6 +55,7 @@ class StepResult(NamedTuple):
     ess: torch.Tensor
     degenerate: torch.Tensor
     resampled: torch.Tensor
+    ancestors: torch.Tensor
 
 
 def gather_particles(state: S, indices: torch.Tensor) -> S:
@@ -157,7 +160,9 @@ def condensation_step(
     idx, next_lw, resampled = resample_if_needed(post, ess_threshold, resampler, generator)
     if not per_arm:
         next_state = gather_particles(state, idx) if bool(resampled.any()) else state
-        return StepResult(state, post, next_state, next_lw, evidence, ess, degenerate, resampled)
+        return StepResult(
+            state, post, next_state, next_lw, evidence, ess, degenerate, resampled, idx
+        )
     next_state = state
     if bool(resampled.any()):
         next_state = gather_particles(state, idx.reshape(b, a, p).permute(0, 2, 1))
@@ -174,4 +179,5 @@ def condensation_step(
         ess.reshape(b, a),
         degenerate.reshape(b, a),
         resampled.reshape(b, a),
+        back(idx),
     )

@@ -24,7 +24,7 @@ from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel
 from torchballet.track.constant_velocity import ConstantVelocityConfig, ConstantVelocityDynamics
 from torchballet.track.contracts import DynamicsModel, MeasurementModel
-from torchballet.track.filter import condensation_step
+from torchballet.track.filter import StepResult, condensation_step
 from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.resampling import get_resampler
 
@@ -55,6 +55,9 @@ class TrackResult:
             had likelihood 0, bool :math:`(B, T)`.
         free_probs: posterior probability of the dynamics' generic ("free") mode per
             frame and arm, :math:`(B, T, A)`; ``None`` when the dynamics has none.
+        history: with ``track(..., keep_history=True)``, every frame's filter step
+            (:class:`~torchballet.track.filter.StepResult`: weighted particles, their
+            log-weights and the resampling ancestors), for smoothing; else ``None``.
     """
 
     angles: torch.Tensor
@@ -65,6 +68,7 @@ class TrackResult:
     log_evidence: torch.Tensor
     degenerate: torch.Tensor
     free_probs: torch.Tensor | None = None
+    history: list[StepResult] | None = None
 
     @property
     def n_frames(self) -> int:
@@ -252,6 +256,7 @@ class Tracker:
         video: Any,
         init_angles: Any,
         progress: bool | None = None,
+        keep_history: bool = False,
     ) -> TrackResult:
         """Track the arms through every frame.
 
@@ -263,6 +268,8 @@ class Tracker:
             init_angles: the pose in the first frame, radians, :math:`(A, J)` (shared
                 by all videos) or :math:`(B, A, J)`.
             progress: show a tqdm bar; ``None`` shows it for 300+ frames on a terminal.
+            keep_history: keep every frame's :class:`StepResult` in
+                ``TrackResult.history`` (memory grows with ``T * P``).
 
         The likelihood's ``initialize`` is called once, on the first frames at the
         initial poses (the image likelihood learns its appearance there).
@@ -317,6 +324,7 @@ class Tracker:
         free_out: list[torch.Tensor] = []
         ess_out: list[torch.Tensor] = []
         degen_out: list[torch.Tensor] = []
+        history: list[StepResult] | None = [] if keep_history else None
         state: Any = None
         lw = torch.empty(0)
         log_evidence = torch.zeros(0)
@@ -368,6 +376,8 @@ class Tracker:
             degen_out.append(degen.any(-1) if degen.dim() == 2 else degen)
             log_evidence = log_evidence + res.log_evidence.double()
             state, lw = res.next_state, res.next_log_weights
+            if history is not None:
+                history.append(res)
             if bar is not None:
                 bar.update(1)
         if bar is not None:
@@ -391,4 +401,5 @@ class Tracker:
             log_evidence=log_evidence,
             degenerate=torch.stack(degen_out, dim=1),
             free_probs=torch.stack(free_out, dim=1) if free_out else None,
+            history=history,
         )
