@@ -1,9 +1,6 @@
 import argparse
 
-import pytest
-
 from torchballet.commands import learn as learn_cmd
-from torchballet.errors import ConfigError
 from torchballet.learn import MotionModel
 
 
@@ -46,10 +43,13 @@ def test_cli_learn_synthetic_writes_model_and_plots(tmp_path, capsys):
         assert f.is_file() and f.stat().st_size > 1000
 
 
-def test_cli_learn_amc_needs_asf(tmp_path):
+def test_cli_learn_amc_needs_asf(tmp_path, capsys):
+    (tmp_path / "x.amc").write_text(":FULLY-SPECIFIED\n1\n")
     args = _parser().parse_args(["learn", str(tmp_path / "x.amc"), "--out", str(tmp_path / "m.pt")])
-    with pytest.raises(ConfigError, match="--asf"):
-        args.func(args)
+    assert args.func(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "needs --asf" in err and "x.amc" in err
+    assert not (tmp_path / "m.pt").exists()
 
 
 def test_cli_learn_amc(cmu_dir, tmp_path):

@@ -1,4 +1,9 @@
-"""Command-line interface: ``torchballet learn | track | synth | demo``."""
+"""Command-line interface: ``torchballet learn | track | synth | demo``.
+
+Every user mistake ends in one line on stderr, ``torchballet <command>: error: ...``,
+and exit code 2 (argparse's own errors included); Ctrl-C ends with code 130 and no
+partial output. A traceback means a bug in torchballet.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 import torchballet
-from torchballet.errors import TorchballetError
+from torchballet.commands import _io
 
 __all__ = ["main", "build_parser"]
 
@@ -20,10 +25,10 @@ def _run_demo(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with all subcommands."""
+    """The argument parser with all subcommands (its errors are one line, exit code 2)."""
     from torchballet.commands import learn, synth, track
 
-    parser = argparse.ArgumentParser(
+    parser = _io.OneLineParser(
         prog="torchballet",
         description="Learn a structured motion model from mocap and track arms in video.",
     )
@@ -38,26 +43,33 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--out", default="torchballet-out", help="output folder (default ./torchballet-out)"
     )
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--frames", type=int, default=300, help="frames per test video")
-    demo.add_argument("--particles", type=int, default=512, help="particles per video")
-    demo.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    demo.add_argument("--seed", type=_io.seed_int, default=0)
+    demo.add_argument(
+        "--frames", type=_io.int_at_least(2), default=300, help="frames per test video"
+    )
+    demo.add_argument(
+        "--particles", type=_io.int_at_least(1), default=512, help="particles per video"
+    )
+    demo.add_argument(
+        "--threads", type=_io.int_at_least(1, 256), default=1, help="torch threads (default 1)"
+    )
     demo.set_defaults(func=_run_demo)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (2 for bad input, with a one-line message)."""
+    """Run the CLI; returns the exit code (2 for bad input, with a one-line message).
+
+    Raises:
+        SystemExit: from argparse, for ``--help``, ``--version`` (code 0) and invalid
+            options (code 2, one line on stderr).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
-    try:
-        return int(args.func(args))
-    except TorchballetError as exc:
-        print(f"torchballet {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    return _io.run_command(args.command, args.func, args)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,13 @@
 """``torchballet track VIDEO --model model.pt --init ANGLES.json``: track both arms in a video.
 
-Writes into ``--out``: ``track.npz`` and ``track.json`` (posterior-mean angles,
-keypoints, primitive probabilities, segments, ESS, degenerate frames), ``overlay.mp4``
-(the projected model on the frames beside a top-view stick figure, when the overlay
-renderer is available) and ``primitive_probs.png`` (the paper's Fig. 6). Existing
-outputs are never replaced without ``--overwrite``.
+Writes into ``--out`` (a folder written as a unit: it appears complete or not at all):
+``track.npz`` and ``track.json`` (posterior-mean angles, keypoints, primitive
+probabilities, segments, ESS, degenerate frames), ``overlay.mp4`` (the projected model
+on the frames beside a top-view stick figure, when the overlay renderer is available)
+and ``primitive_probs.png`` (the paper's Fig. 6). The video is read frame by frame,
+twice (to track, then to draw the overlay), so memory does not grow with its length.
+An existing ``--out`` is replaced only with ``--overwrite``, and only when it holds
+nothing but these files.
 """
 
 from __future__ import annotations
@@ -18,12 +21,21 @@ from typing import Any
 import numpy as np
 import torch
 
-from torchballet.errors import ConfigError, ParseError, TorchballetError
+from torchballet.commands import _io
+from torchballet.errors import ParseError
 
-__all__ = ["register", "run", "load_init_angles", "OUTPUT_FILES"]
+__all__ = ["register", "run", "load_init_angles", "OUTPUT_FILES", "MAX_PARTICLES"]
 
 #: The files ``track`` writes into ``--out``.
 OUTPUT_FILES = ("track.npz", "track.json", "overlay.mp4", "primitive_probs.png")
+#: Most particles accepted by ``--particles``.
+MAX_PARTICLES = 1_000_000
+#: Largest ``--init`` file read (a pose is a few hundred bytes).
+MAX_INIT_BYTES = 1 << 20
+#: Largest magnitude of an initial angle, radians; beyond it the file is probably in degrees.
+MAX_INIT_RADIANS = 2 * math.pi
+#: Frames drawn and written at a time for the overlay.
+OVERLAY_CHUNK = 16
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -42,64 +54,111 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         'radians, or {"angles": [[...], [...]], "units": "deg"}',
     )
     p.add_argument("--out", default="track-out", help="output folder (default ./track-out)")
-    p.add_argument("--particles", type=int, default=512, help="particles (default 512)")
+    p.add_argument(
+        "--particles",
+        type=_io.int_at_least(1, MAX_PARTICLES),
+        default=512,
+        help="particles (default 512)",
+    )
     p.add_argument(
         "--dynamics",
         choices=("mixture", "constant_velocity"),
         default="mixture",
         help="particle dynamics (default mixture: the learned primitives)",
     )
-    p.add_argument("--yaw", type=float, default=0.0, help="camera yaw in degrees (0 = frontal)")
+    p.add_argument(
+        "--yaw", type=_io.finite_float, default=0.0, help="camera yaw in degrees (0 = frontal)"
+    )
     p.add_argument("--no-distortion", action="store_true", help="drop the distortion factor")
-    p.add_argument("--seed", type=int, default=0, help="seed of the tracker (default 0)")
-    p.add_argument("--fps", type=float, default=None, help="frame rate of overlay.mp4")
-    p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    p.add_argument("--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)")
+    p.add_argument("--fps", type=_io.positive_float, default=None, help="frame rate of overlay.mp4")
+    p.add_argument("--overwrite", action="store_true", help="replace a previous run's --out")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
     return p
+
+
+def _strict_numbers(data: Any) -> bool:
+    """True when ``data`` is a 2 x 4 nested list of ints and floats (no bools, strings)."""
+    return (
+        isinstance(data, list)
+        and len(data) == 2
+        and all(
+            isinstance(arm, list)
+            and len(arm) == 4
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in arm)
+            for arm in data
+        )
+    )
 
 
 def load_init_angles(path: str | Path) -> torch.Tensor:
     """Read the initial pose from a JSON file.
 
     Args:
-        path: a JSON file holding ``[[rx, ry, rz, elbow], [rx, ry, rz, elbow]]`` (right
-            arm, then the mirrored left arm, radians), or an object
-            ``{"angles": ..., "units": "rad" | "deg"}``.
+        path: a JSON file (UTF-8, a byte-order mark allowed) holding
+            ``[[rx, ry, rz, elbow], [rx, ry, rz, elbow]]`` (right arm, then the mirrored
+            left arm, radians), or an object ``{"angles": ..., "units": "rad" | "deg"}``.
 
     Returns:
-        angles with shape :math:`(A=2, J=4)` (radians).
+        angles with shape :math:`(A=2, J=4)` (radians), each within ``+-2 pi``.
 
     Raises:
-        ParseError: when the file is missing, not JSON, or not a 2 x 4 array of numbers.
+        ParseError: when the file is missing, a folder, unreadable, larger than 1 MiB,
+            not UTF-8, not JSON, not a 2 x 4 array of numbers, has unknown keys or units,
+            or holds an angle that is not finite or beyond ``+-2 pi`` radians.
     """
     p = Path(path)
+    src = str(p)
+    if not p.exists():
+        raise ParseError("init file not found", path=src)
+    if not p.is_file():
+        raise ParseError("init file is a folder or not a regular file", path=src)
+    if p.stat().st_size > MAX_INIT_BYTES:
+        raise ParseError(f"init file is larger than {MAX_INIT_BYTES} bytes; not a pose", path=src)
+    with _io.reading(p):
+        text = p.read_bytes().decode("utf-8-sig")
     try:
-        data = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise ParseError("init file not found", path=str(p)) from None
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ParseError(f"not valid JSON: {exc.msg}", path=str(p), line=exc.lineno) from None
+        raise ParseError(f"not valid JSON: {exc.msg}", path=src, line=exc.lineno) from None
+    except RecursionError:
+        raise ParseError("not valid JSON: nested too deeply", path=src) from None
     units = "rad"
     if isinstance(data, dict):
-        units = str(data.get("units", "rad"))
-        data = data.get("angles")
+        unknown = sorted(set(data) - {"angles", "units"})
+        if unknown:
+            raise ParseError(
+                f'unknown key(s) {", ".join(map(repr, unknown))}; expected "angles" and '
+                f'optionally "units"',
+                path=src,
+            )
+        if "angles" not in data:
+            raise ParseError('the object has no "angles" key', path=src)
+        units = data.get("units", "rad")
+        if units not in ("rad", "deg"):
+            raise ParseError(f'units must be "rad" or "deg", got {units!r}', path=src)
+        data = data["angles"]
+    if not _strict_numbers(data):
+        shape = np.shape(data) if isinstance(data, list) else type(data).__name__
+        raise ParseError(
+            "angles must be a 2 x 4 array of numbers (right arm, left arm; rx ry rz elbow), "
+            f"got {shape}",
+            path=src,
+        )
     try:
         arr = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParseError("angles must be numbers", path=str(p)) from None
-    if arr.shape != (2, 4):
-        raise ParseError(
-            f"angles must be a 2 x 4 array (right arm, left arm; rx ry rz elbow), got shape "
-            f"{arr.shape}",
-            path=str(p),
-        )
+    except OverflowError:
+        raise ParseError("an angle is too large", path=src) from None
     if not np.isfinite(arr).all():
-        raise ParseError("angles must be finite numbers", path=str(p))
-    if units not in ("rad", "deg"):
-        raise ParseError(f'units must be "rad" or "deg", got {units!r}', path=str(p))
+        raise ParseError("angles must be finite numbers", path=src)
     if units == "deg":
         arr = np.radians(arr)
+    if np.abs(arr).max() > MAX_INIT_RADIANS:
+        hint = ' (degrees? add "units": "deg")' if units == "rad" else ""
+        raise ParseError(
+            f"an angle is beyond +-2 pi radians: {float(np.abs(arr).max()):.4g}{hint}", path=src
+        )
     return torch.as_tensor(arr, dtype=torch.float32)
 
 
@@ -111,115 +170,146 @@ def _plot_primitive_probs(path: Path, probs: torch.Tensor, names: list[str]) -> 
 
     k = probs.shape[-1]
     fig, axes = plt.subplots(2, 1, figsize=(10, 1.5 + 0.25 * k * 2), sharex=True)
-    for arm, ax in enumerate(axes):
-        ax.imshow(
-            probs[:, arm].T.numpy(),
-            aspect="auto",
-            origin="lower",
-            cmap="viridis",
-            vmin=0.0,
-            vmax=1.0,
-            interpolation="nearest",
-        )
-        ax.set_yticks(range(k))
-        ax.set_yticklabels(names, fontsize=6)
-        ax.set_ylabel(("right", "left")[arm] + " arm")
-    axes[0].set_title("share of particles per primitive (Fig. 6)")
-    axes[-1].set_xlabel("frame")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        for arm, ax in enumerate(axes):
+            ax.imshow(
+                probs[:, arm].T.numpy(),
+                aspect="auto",
+                origin="lower",
+                cmap="viridis",
+                vmin=0.0,
+                vmax=1.0,
+                interpolation="nearest",
+            )
+            ax.set_yticks(range(k))
+            ax.set_yticklabels(names, fontsize=6)
+            ax.set_ylabel(("right", "left")[arm] + " arm")
+        axes[0].set_title("share of particles per primitive (Fig. 6)")
+        axes[-1].set_xlabel("frame")
+        fig.tight_layout()
+        fig.savefig(path, dpi=100, format="png")
+    finally:
+        plt.close(fig)
 
 
 def _write_overlay(
-    path: Path, frames: torch.Tensor, angles: torch.Tensor, body: Any, camera: Any, fps: float
+    path: Path, video: Any, angles: torch.Tensor, body: Any, camera: Any, fps: float
 ) -> bool:
-    """Overlay video beside a top view; ``False`` when the overlay renderer is missing."""
+    """Overlay video beside a top view, chunk by chunk; ``False`` without the renderer.
+
+    Args:
+        path: the mp4 to write.
+        video: a :class:`~torchballet.commands._video.VideoSource` (read again here).
+        angles: the tracked angles :math:`(T, A, J)`.
+        body: the body model.
+        camera: the camera.
+        fps: frame rate of the file.
+    """
     try:
-        from torchballet.render.io import write_video
         from torchballet.render.overlay import draw_overlay, top_view
     except ImportError:
         return False
-    over = draw_overlay(frames, angles, body, camera)  # (T, 3, H, W)
-    h = int(over.shape[-2])
-    top = top_view(angles, body, size=(h, h), camera_yaw=camera.yaw)
-    write_video(path, torch.cat([over, top], dim=-1).clamp(0, 1), fps, overwrite=True)
+    from torchballet.commands._video import VideoSink
+
+    h, w = video.height, video.width
+    t0 = 0
+    with VideoSink(path, fps, h, w + h) as sink:
+        for frames in video.chunks(OVERLAY_CHUNK):
+            a = angles[t0 : t0 + frames.shape[0]]
+            if a.shape[0] != frames.shape[0]:
+                raise ParseError(
+                    f"the video gave more frames on the second reading ({t0 + frames.shape[0]}"
+                    f"+) than when tracked ({angles.shape[0]})",
+                    path=str(video.path),
+                )
+            over = draw_overlay(frames, a, body, camera)  # (N, 3, H, W)
+            top = top_view(a, body, size=(h, h), camera_yaw=camera.yaw)
+            sink.write(torch.cat([over, top], dim=-1))
+            t0 += frames.shape[0]
+    if t0 != angles.shape[0]:
+        raise ParseError(
+            f"the video gave {t0} frames on the second reading but {angles.shape[0]} when tracked",
+            path=str(video.path),
+        )
     return True
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``torchballet track`` with parsed arguments; returns the exit code."""
-    try:
-        return _run(args)
-    except TorchballetError as exc:
-        print(f"torchballet track: error: {exc}")
-        return 2
+    """Run ``torchballet track`` with parsed arguments; returns the exit code.
+
+    Every user mistake is one line on stderr and exit code 2
+    (:func:`~torchballet.commands._io.run_command`).
+    """
+    return _io.run_command("track", _run, args)
 
 
 def _run(args: argparse.Namespace) -> int:
     from torchballet.body import ArmBody, Camera
+    from torchballet.commands._video import open_video
     from torchballet.learn.model import MotionModel
     from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
-    from torchballet.render.io import read_video
     from torchballet.track import Tracker
 
-    out = Path(args.out)
-    existing = [f for f in OUTPUT_FILES if (out / f).exists()]
-    if existing and not args.overwrite:
-        raise ConfigError(
-            f"{out} already holds {', '.join(existing)}; pass --overwrite to replace them "
-            f"or choose another --out"
-        )
-    if args.particles < 1:
-        raise ConfigError(f"--particles must be >= 1, got {args.particles}")
-    init = load_init_angles(args.init)
-    model = MotionModel.load(args.model)
-    frames, fps = read_video(args.video)
-    t, _, h, w = frames.shape
+    # 1. Check every path and the output target before any work.
+    video_path = _io.input_path(args.video, "VIDEO")
+    model_path = _io.input_file(args.model, "--model")
+    init_path = _io.input_file(args.init, "--init")
+    plan = _io.OutputPlan("track", overwrite=args.overwrite)
+    out = plan.folder(args.out, OUTPUT_FILES, "--out")
+    # 2. Parse the inputs (cheap): the pose, the model, the video's first frame.
+    init = load_init_angles(init_path)
+    with _io.reading(model_path):
+        model = MotionModel.load(model_path)
+    video = open_video(video_path)
     body = ArmBody()
-    camera = Camera.fit_to_image(body, h, w, yaw=math.radians(args.yaw))
+    camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(args.yaw))
     lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=not args.no_distortion))
     tracker = Tracker(
         model, lik, n_particles=args.particles, dynamics=args.dynamics, seed=args.seed
     )
-    res = tracker.track(frames, init, progress=False if args.no_progress else None)
-    out.mkdir(parents=True, exist_ok=True)
-
-    arrays: dict[str, np.ndarray] = {
-        "angles": res.angles[0].numpy(),
-        "ess": res.ess[0].numpy(),
-        "degenerate": res.degenerate[0].numpy(),
-    }
-    if res.keypoints is not None:
-        arrays["keypoints"] = res.keypoints[0].numpy()
-    if res.primitive_probs is not None:
-        arrays["primitive_probs"] = res.primitive_probs[0].numpy()
-    np.savez_compressed(out / "track.npz", **arrays)  # type: ignore[arg-type]
     names = [p.name for p in model.primitives]
-    doc = {
-        "video": str(args.video),
-        "frames": t,
-        "fps": fps,
-        "dynamics": args.dynamics,
-        "particles": args.particles,
-        "yaw_degrees": args.yaw,
-        "distortion": not args.no_distortion,
-        "angles": res.angles[0].tolist(),
-        "keypoints": None if res.keypoints is None else res.keypoints[0].tolist(),
-        "primitives": names,
-        "segments": [
-            [{"start": s, "end": e, "primitive": k, "name": names[k]} for s, e, k in arm]
-            for arm in res.segments[0]
-        ],
-        "log_evidence": float(res.log_evidence[0]),
-        "degenerate_frames": res.degenerate[0].nonzero().flatten().tolist(),
-    }
-    (out / "track.json").write_text(json.dumps(doc, indent=1))
-    written = ["track.npz", "track.json"]
-    if _write_overlay(out / "overlay.mp4", frames, res.angles[0], body, camera, args.fps or fps):
-        written.append("overlay.mp4")
-    if res.primitive_probs is not None:
-        _plot_primitive_probs(out / "primitive_probs.png", res.primitive_probs[0], names)
-        written.append("primitive_probs.png")
+    # 3. Track and write, all into a temporary folder that becomes --out when complete.
+    with plan.staged() as staged:
+        d = staged[out]
+        res = tracker.track(video, init, progress=False if args.no_progress else None)
+        t = res.n_frames
+        arrays: dict[str, np.ndarray] = {
+            "angles": res.angles[0].numpy(),
+            "ess": res.ess[0].numpy(),
+            "degenerate": res.degenerate[0].numpy(),
+        }
+        if res.keypoints is not None:
+            arrays["keypoints"] = res.keypoints[0].numpy()
+        if res.primitive_probs is not None:
+            arrays["primitive_probs"] = res.primitive_probs[0].numpy()
+        with open(d / "track.npz", "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        doc = {
+            "video": str(args.video),
+            "frames": t,
+            "fps": video.fps,
+            "dynamics": args.dynamics,
+            "particles": args.particles,
+            "yaw_degrees": args.yaw,
+            "distortion": not args.no_distortion,
+            "seed": args.seed,
+            "angles": res.angles[0].tolist(),
+            "keypoints": None if res.keypoints is None else res.keypoints[0].tolist(),
+            "primitives": names,
+            "segments": [
+                [{"start": s, "end": e, "primitive": k, "name": names[k]} for s, e, k in arm]
+                for arm in res.segments[0]
+            ],
+            "log_evidence": float(res.log_evidence[0]),
+            "degenerate_frames": res.degenerate[0].nonzero().flatten().tolist(),
+        }
+        (d / "track.json").write_text(json.dumps(doc, indent=1))
+        written = ["track.npz", "track.json"]
+        fps = args.fps or video.fps
+        if _write_overlay(d / "overlay.mp4", video, res.angles[0], body, camera, fps):
+            written.append("overlay.mp4")
+        if res.primitive_probs is not None:
+            _plot_primitive_probs(d / "primitive_probs.png", res.primitive_probs[0], names)
+            written.append("primitive_probs.png")
     print(f"tracked {t} frames; wrote {', '.join(str(out / f) for f in written)}")
     return 0
