@@ -1,0 +1,1 @@
+"""Evaluation: metrics, segmentation scores and studies that return plain dicts."""

@@ -1,0 +1,399 @@
+"""Temporal segmentation scores, human label files and change-point baselines.
+
+How a segmentation of motion is scored here, and against what:
+
+* :func:`boundary_scores`: boundary precision, recall and F1 with a one-to-one
+  matching (Hungarian), a predicted boundary matching a true one within
+  ``+-tolerance`` frames or inside the true boundary's label window ``[lo, hi]``;
+* :func:`frame_accuracy`: the share of frames whose predicted cluster, mapped one
+  to one onto the true labels by the Hungarian algorithm on the confusion matrix
+  (:func:`scipy.optimize.linear_sum_assignment`), equals the true label (how HACA,
+  Zhou et al. TPAMI 2013, reports temporal clustering);
+* :func:`read_haca_labels`: the label files of the HACA release (``label a b c``
+  per segment after a header line, frames at 120 fps, ``b`` the segment's last
+  frame, 1-based, and ``[a, c]`` the window the transition may lie in);
+* :func:`arm_features` and :func:`ruptures_boundaries`: the peers, the change-point
+  library ``ruptures`` (Pelt with an rbf kernel and a fixed penalty; KernelCPD
+  told the true number of boundaries) on the sin and cos of the arm angles.
+
+``ruptures`` is an optional dependency (the ``eval`` extra); only
+:func:`ruptures_boundaries` needs it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from torchballet._checks import check_finite
+from torchballet.errors import ConfigError, ParseError, ShapeError
+
+__all__ = [
+    "HacaLabels",
+    "arm_features",
+    "boundaries_of",
+    "boundary_scores",
+    "frame_accuracy",
+    "frame_labels",
+    "pool_scores",
+    "read_haca_labels",
+    "ruptures_boundaries",
+]
+
+#: Frame rate of the CMU captures and of the HACA label files.
+HACA_FPS = 120.0
+
+
+@dataclass(frozen=True)
+class HacaLabels:
+    """A human segmentation read from a HACA label file, at a chosen frame rate.
+
+    Attributes:
+        segments: ``(start, end, label)`` covering ``[0, n_frames)``, end exclusive.
+        boundaries: start frame of every segment but the first (0-based).
+        windows: per boundary the inclusive frame window ``(lo, hi)`` in which a
+            predicted boundary matches it (the file's ``[a, c]``).
+        fps: frame rate of all frame numbers here.
+        n_frames: frames of the labelled clip at ``fps``.
+    """
+
+    segments: list[tuple[int, int, str]]
+    boundaries: list[int]
+    windows: list[tuple[int, int]]
+    fps: float
+    n_frames: int
+
+    def labels(self) -> list[str]:
+        """Per-frame label, a list of length ``n_frames``."""
+        return frame_labels(self.segments, self.n_frames)
+
+
+def read_haca_labels(
+    path: str | Path,
+    *,
+    fps: float = HACA_FPS,
+    source_fps: float = HACA_FPS,
+    n_frames: int | None = None,
+) -> HacaLabels:
+    r"""Read a HACA label file (``label a b c`` per segment) at frame rate ``fps``.
+
+    The file holds a header line (subject and trial), then one line per segment:
+    ``b`` is its last frame (1-based, inclusive), so the next segment starts at
+    0-based frame ``b``; a boundary matches inside ``[a, c]``. On the last line
+    ``a = b = c`` is the clip's frame count. Frames are converted by ``fps /
+    source_fps`` and rounded.
+
+    Args:
+        path: the label file.
+        fps: frame rate wanted for the result (e.g. 30 for resampled arm angles).
+        source_fps: frame rate of the file's frame numbers (CMU: 120).
+        n_frames: frames of the clip at ``fps``; the last segment is clipped or
+            extended to it (default: the file's last ``b`` converted).
+
+    Returns:
+        :class:`HacaLabels`.
+
+    Raises:
+        ParseError: a malformed line (names the file and line), no segment, or
+            boundaries out of order.
+        ConfigError: a non-positive frame rate.
+
+    Example:
+        >>> import tempfile, os
+        >>> f = tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False)
+        >>> _ = f.write("86 01\nwalk 90 100 110\njump 240 240 240\n"); f.close()
+        >>> lab = read_haca_labels(f.name, fps=30.0)
+        >>> lab.segments, lab.windows
+        ([(0, 25, 'walk'), (25, 60, 'jump')], [(22, 28)])
+        >>> os.unlink(f.name)
+    """
+    if not (fps > 0 and source_fps > 0):
+        raise ConfigError(f"frame rates must be positive, got fps={fps}, source_fps={source_fps}")
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ParseError(f"cannot read label file: {exc}", str(p)) from exc
+    rows: list[tuple[str, int, int, int]] = []
+    for ln, line in enumerate(text.splitlines(), start=1):
+        parts = line.split()
+        if ln == 1 or not parts:
+            continue  # header "subject trial", blank lines
+        if len(parts) != 4:
+            raise ParseError(f"expected 'label a b c', got {line.strip()!r}", str(p), ln)
+        try:
+            a, b, c = (int(x) for x in parts[1:])
+        except ValueError:
+            raise ParseError(
+                f"a, b, c must be integer frames, got {parts[1:]!r}", str(p), ln
+            ) from None
+        if not a <= b <= c:
+            raise ParseError(f"need a <= b <= c, got {a} {b} {c}", str(p), ln)
+        if rows and b <= rows[-1][2]:
+            raise ParseError(
+                f"segment end {b} is not after the previous one ({rows[-1][2]})", str(p), ln
+            )
+        rows.append((parts[0], a, b, c))
+    if not rows:
+        raise ParseError("no segment lines after the header", str(p))
+    scale = fps / source_fps
+    total = round(rows[-1][2] * scale) if n_frames is None else int(n_frames)
+    segments: list[tuple[int, int, str]] = []
+    windows: list[tuple[int, int]] = []
+    start = 0
+    for i, (lab, a, b, c) in enumerate(rows):
+        end = total if i == len(rows) - 1 else min(round(b * scale), total)
+        if end <= start:
+            continue
+        segments.append((start, end, lab))
+        if i < len(rows) - 1:
+            windows.append((round(a * scale), round(c * scale)))
+        start = end
+    bounds = [s for s, _, _ in segments[1:]]
+    return HacaLabels(
+        segments=segments,
+        boundaries=bounds,
+        windows=windows[: len(bounds)],
+        fps=fps,
+        n_frames=total,
+    )
+
+
+def boundaries_of(segments: Sequence[tuple[int, int, Any]]) -> list[int]:
+    """Interior boundaries of a segmentation (start frames of all segments but the first).
+
+    Args:
+        segments: ``(start, end, label)`` in order.
+
+    Returns:
+        The boundary frames.
+
+    Example:
+        >>> boundaries_of([(0, 5, "a"), (5, 9, "b"), (9, 12, "a")])
+        [5, 9]
+    """
+    return [int(s) for s, _, _ in list(segments)[1:]]
+
+
+def frame_labels(segments: Sequence[tuple[int, int, Any]], n_frames: int) -> list[Any]:
+    """Per-frame label from ``(start, end, label)`` segments (``None`` where uncovered).
+
+    Example:
+        >>> frame_labels([(0, 2, "a"), (2, 3, "b")], 3)
+        ['a', 'a', 'b']
+    """
+    out: list[Any] = [None] * n_frames
+    for s, e, lab in segments:
+        out[max(0, int(s)) : min(int(e), n_frames)] = [lab] * (
+            min(int(e), n_frames) - max(0, int(s))
+        )
+    return out
+
+
+def boundary_scores(
+    predicted: Sequence[int],
+    true: Sequence[int],
+    *,
+    tolerance: int | None = 5,
+    windows: Sequence[tuple[int, int]] | None = None,
+) -> dict[str, float]:
+    """Boundary precision, recall and F1 with a one-to-one matching.
+
+    A predicted boundary ``p`` may match a true boundary ``b`` when
+    ``|p - b| <= tolerance`` or, with ``windows``, when ``lo <= p <= hi`` for the
+    true boundary's window; the matching maximises the number of matches, then
+    minimises the total distance (Hungarian algorithm).
+
+    Args:
+        predicted: predicted boundary frames.
+        true: true boundary frames.
+        tolerance: frames either side (ignored when ``windows`` is given).
+        windows: per true boundary its inclusive ``(lo, hi)`` frame window.
+
+    Returns:
+        ``{"precision", "recall", "f1", "matched", "n_pred", "n_true"}``; with no
+        predicted (true) boundary the precision (recall) is 0.
+
+    Raises:
+        ShapeError: ``windows`` does not give one window per true boundary.
+
+    Example:
+        >>> s = boundary_scores([10, 31, 50], [12, 30], tolerance=2)
+        >>> s["precision"], s["recall"]
+        (0.6666666666666666, 1.0)
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    p = np.asarray(list(predicted), dtype=np.float64).reshape(-1)
+    b = np.asarray(list(true), dtype=np.float64).reshape(-1)
+    w = None
+    if windows is not None:
+        w = np.asarray(list(windows), dtype=np.float64).reshape(-1, 2)
+        if w.shape[0] != b.size:
+            raise ShapeError(
+                f"windows must give one (lo, hi) per true boundary: {b.size}, got {w.shape[0]}"
+            )
+    matched = 0
+    if p.size and b.size:
+        dist = np.abs(p[:, None] - b[None, :])
+        if w is not None:
+            ok = (p[:, None] >= w[None, :, 0]) & (p[:, None] <= w[None, :, 1])
+        else:
+            ok = dist <= (tolerance if tolerance is not None else 0)
+        # a match is worth more than any total distance: 1 + d / (max d + 1) < 2
+        cost = np.where(ok, dist / (dist.max() + 1.0), 2.0 * (p.size + b.size))
+        rows, cols = linear_sum_assignment(cost)
+        matched = int(ok[rows, cols].sum())
+    prec = matched / p.size if p.size else 0.0
+    rec = matched / b.size if b.size else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec > 0 else 0.0
+    return {
+        "precision": prec,
+        "recall": rec,
+        "f1": f1,
+        "matched": float(matched),
+        "n_pred": float(p.size),
+        "n_true": float(b.size),
+    }
+
+
+def pool_scores(scores: Sequence[dict[str, float]]) -> dict[str, float]:
+    """Pool :func:`boundary_scores` results (micro average over all boundaries).
+
+    Example:
+        >>> a = boundary_scores([1], [1]); b = boundary_scores([19], [4])
+        >>> pool_scores([a, b])["f1"]
+        0.5
+    """
+    m = sum(s["matched"] for s in scores)
+    n_p = sum(s["n_pred"] for s in scores)
+    n_t = sum(s["n_true"] for s in scores)
+    prec, rec = (m / n_p if n_p else 0.0), (m / n_t if n_t else 0.0)
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return {"precision": prec, "recall": rec, "f1": f1, "matched": m, "n_pred": n_p, "n_true": n_t}
+
+
+def frame_accuracy(predicted: Sequence[Sequence[Any]], true: Sequence[Sequence[Any]]) -> float:
+    """Frame accuracy after the best one-to-one map of predicted clusters to true labels.
+
+    Args:
+        predicted: per sequence the predicted cluster of every frame (any hashable).
+        true: per sequence the true label of every frame (same lengths).
+
+    Returns:
+        Fraction of frames whose mapped cluster equals the true label (Hungarian
+        matching on the pooled confusion matrix; clusters left unmatched count
+        wrong, so over-segmenting into many clusters is not rewarded).
+
+    Raises:
+        ShapeError: the sequences or their lengths differ.
+
+    Example:
+        >>> frame_accuracy([[0, 0, 1, 1, 2]], [["w", "w", "j", "j", "j"]])
+        0.8
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    if len(predicted) != len(true):
+        raise ShapeError(f"{len(predicted)} predicted sequences but {len(true)} true ones")
+    for i, (a, b) in enumerate(zip(predicted, true)):
+        if len(a) != len(b):
+            raise ShapeError(f"sequence {i}: {len(a)} predicted frames but {len(b)} true ones")
+    pk = [x for seq in predicted for x in seq]
+    tk = [x for seq in true for x in seq]
+    if not pk:
+        return 0.0
+    p_index = {v: i for i, v in enumerate(dict.fromkeys(pk))}
+    t_index = {v: i for i, v in enumerate(dict.fromkeys(tk))}
+    conf = np.zeros((len(p_index), len(t_index)))
+    np.add.at(conf, ([p_index[x] for x in pk], [t_index[x] for x in tk]), 1.0)
+    rows, cols = linear_sum_assignment(-conf)
+    return float(conf[rows, cols].sum() / len(pk))
+
+
+def arm_features(angles: torch.Tensor) -> np.ndarray:
+    """Sin and cos of every arm angle: the change-point features of the baselines.
+
+    Args:
+        angles: joint angles, shape :math:`(T, A, J)` or :math:`(T, A J)`, radians.
+
+    Returns:
+        float64 array of shape :math:`(T, 2 A J)`: ``[sin, cos]`` of each angle
+        (continuous across the wrap at ``+-pi``).
+
+    Raises:
+        ShapeError: ``angles`` has fewer than 2 dimensions.
+        ValueRangeError: NaN or infinite angles (names the frame).
+
+    Example:
+        >>> arm_features(torch.zeros(10, 2, 4)).shape
+        (10, 16)
+    """
+    if not isinstance(angles, torch.Tensor) or angles.dim() < 2:
+        raise ShapeError(
+            f"angles must be a (T, A, J) tensor, got {getattr(angles, 'shape', type(angles))}"
+        )
+    check_finite(angles, "angles", frame_dim=0)
+    x = angles.detach().to(torch.float64).reshape(angles.shape[0], -1)
+    return torch.cat([torch.sin(x), torch.cos(x)], dim=1).numpy()
+
+
+def ruptures_boundaries(
+    features: np.ndarray,
+    method: str = "pelt",
+    *,
+    penalty: float = 10.0,
+    n_boundaries: int | None = None,
+    kernel: str = "rbf",
+    min_size: int = 2,
+    jump: int = 1,
+) -> list[int]:
+    """Change points of ``features`` by the ``ruptures`` library (the peer baseline).
+
+    Args:
+        features: per frame a feature vector, shape :math:`(T, F)`.
+        method: ``"pelt"`` (``ruptures.Pelt(model=kernel)``, penalised by
+            ``penalty``) or ``"kernelcpd"`` (``ruptures.KernelCPD(kernel)`` with
+            ``n_boundaries`` change points, dynamic programming).
+        penalty: penalty of ``"pelt"`` (ruptures' own scale).
+        n_boundaries: number of change points of ``"kernelcpd"`` (required there).
+        kernel: cost model / kernel name (``"rbf"``, ``"linear"``, ``"l2"``, ...).
+        min_size: shortest segment in frames.
+        jump: candidate change points on every ``jump``-th frame.
+
+    Returns:
+        The interior boundaries (0-based start frames of the segments after the
+        first), increasing.
+
+    Raises:
+        ConfigError: unknown ``method``, missing ``n_boundaries``, or ``ruptures``
+            not installed (install the ``eval`` extra).
+        ShapeError: ``features`` is not 2-D.
+    """
+    try:
+        import ruptures as rpt
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ConfigError(
+            "ruptures is not installed: pip install 'torchballet[eval]' (or ruptures)"
+        ) from exc
+    x = np.asarray(features, dtype=np.float64)
+    if x.ndim != 2:
+        raise ShapeError(f"features must have shape (T, F), got {x.shape}")
+    if method == "pelt":
+        algo = rpt.Pelt(model=kernel, min_size=min_size, jump=jump).fit(x)
+        ends = algo.predict(pen=penalty)
+    elif method == "kernelcpd":
+        if n_boundaries is None:
+            raise ConfigError("method 'kernelcpd' needs n_boundaries (the number of change points)")
+        if n_boundaries == 0:
+            return []
+        algo = rpt.KernelCPD(kernel=kernel, min_size=min_size, jump=jump).fit(x)
+        ends = algo.predict(n_bkps=int(n_boundaries))
+    else:
+        raise ConfigError(f"unknown method {method!r}; valid: ['kernelcpd', 'pelt']")
+    return [int(e) for e in ends[:-1]]
