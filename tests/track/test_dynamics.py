@@ -20,6 +20,7 @@ QUIET = MixtureConfig(
     pull=0.5,
     jump_fraction=0.0,
     relocate_fraction=0.0,
+    free_mode=False,
 )
 
 
@@ -324,7 +325,7 @@ def test_jump_prior_weights_jumped_particles_by_the_proposal_ratio(seed: int) ->
     import math
 
     g = torch.Generator().manual_seed(seed)
-    cfg = MixtureConfig(jump_fraction=0.5, jump_prior=0.05)
+    cfg = MixtureConfig(jump_fraction=0.5, jump_prior=0.05, free_mode=False)
     dyn = MixtureDynamics(ramp_model(), cfg)
     s = dyn.predict(dyn.initialize(torch.zeros(2, 2, 4), 400, g), g)
     assert s.jumped is not None and s.jumped.shape == (2, 400, 2)
@@ -343,3 +344,36 @@ def test_jump_prior_weights_jumped_particles_by_the_proposal_ratio(seed: int) ->
         assert d2.log_weight_correction(d2.predict(s, g)) is None
     with pytest.raises(ConfigError, match="jump_prior"):
         MixtureConfig(jump_prior=0.0)
+
+
+def test_free_mode_switching_rates_and_velocity(seed: int) -> None:
+    cfg = MixtureConfig(free_enter=0.2, free_leave=0.5, free_velocity_std=0.0,
+                        free_position_std=0.0, jump_fraction=0.0, relocate_fraction=0.0)
+    dyn = MixtureDynamics(ramp_model(), cfg)
+    g = torch.Generator().manual_seed(seed)
+    s = dyn.initialize(torch.zeros(1, 2, 4), 4000, g)
+    assert s.free is not None and s.velocity is not None
+    # the chain starts at its stationary share enter / (enter + leave)
+    assert abs(float(s.free.float().mean()) - 0.2 / 0.7) < 0.03
+    s = s._replace(velocity=torch.full_like(s.angles, 0.1))
+    was_free = s.free
+    nxt = dyn.predict(s, g)
+    assert nxt.free is not None
+    stay = float(nxt.free[was_free].float().mean())
+    enter = float(nxt.free[~was_free].float().mean())
+    assert abs(stay - 0.5) < 0.05 and abs(enter - 0.2) < 0.04
+    # free arms move with their velocity (noise off)
+    both = was_free & nxt.free
+    torch.testing.assert_close(nxt.angles[both], s.angles[both] + 0.1)
+    w = torch.full((1, 4000, 2), 1 / 4000)
+    free_p = dyn.free_probs(nxt, w)
+    assert free_p is not None
+    torch.testing.assert_close(dyn.primitive_probs(nxt, w).sum(-1) + free_p, torch.ones(1, 2))
+
+
+def test_paper_preset_has_no_free_mode() -> None:
+    dyn = MixtureDynamics(ramp_model(), MixtureConfig.paper())
+    s = dyn.initialize(torch.zeros(1, 2, 4), 8, torch.Generator().manual_seed(0))
+    assert s.free is None and dyn.free_probs(s, torch.full((1, 8, 2), 0.125)) is None
+    with pytest.raises(ConfigError, match="free_enter"):
+        MixtureConfig(free_enter=1.5)

@@ -11,6 +11,7 @@ from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueR
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track.contracts import DynamicsModel, MeasurementModel
+from torchballet.track.mixture import MixtureConfig
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
 
 L = 15  # frames per primitive
@@ -63,7 +64,10 @@ def test_smoke_shapes() -> None:
     assert isinstance(res, TrackResult)
     assert res.angles.shape == (1, 20, 2, 4)
     assert res.primitive_probs is not None and res.primitive_probs.shape == (1, 20, 2, 2)
-    assert torch.allclose(res.primitive_probs.sum(-1), torch.ones(1, 20, 2), atol=1e-5)
+    # the primitives and the free mode share each arm's probability
+    assert res.free_probs is not None and res.free_probs.shape == (1, 20, 2)
+    total = res.primitive_probs.sum(-1) + res.free_probs
+    assert torch.allclose(total, torch.ones(1, 20, 2), atol=1e-5)
     assert res.ess.shape == (1, 20) and res.degenerate.shape == (1, 20)
     assert res.log_evidence.shape == (1,) and torch.isfinite(res.log_evidence).all()
     assert res.keypoints is None  # the angle likelihood has no camera
@@ -365,9 +369,9 @@ def test_jump_prior_discounts_jumped_particles(factor_arms: bool) -> None:
     obs[1:] = float("nan")
     errs = {}
     for name, cfg in (
-        ("prior", MixtureConfig(jump_fraction=0.5)),
-        ("proposal", MixtureConfig(jump_fraction=0.5, jump_prior=1e-6)),
-        ("none", MixtureConfig(jump_fraction=0.0)),
+        ("prior", MixtureConfig(jump_fraction=0.5, free_mode=False)),
+        ("proposal", MixtureConfig(jump_fraction=0.5, jump_prior=1e-6, free_mode=False)),
+        ("none", MixtureConfig(jump_fraction=0.0, free_mode=False)),
     ):
         tr = Tracker(
             up_down_model(),
@@ -418,3 +422,24 @@ def test_user_dynamics_and_history(seed: int) -> None:
     w = step.log_weights.exp()
     est = torch.einsum("bpa,bpaj->baj", w, step.state.angles)
     torch.testing.assert_close(est, res.angles[:, -1], atol=1e-5, rtol=1e-5)
+
+
+def test_free_mode_probability_rises_off_model(seed: int) -> None:
+    # 30 frames of the learned up/down moves, then 30 frames of a steady drift the
+    # model has never seen (every joint ramps away from the trajectories).
+    on, _ = up_down_truth(30)
+    ramp = on[-1] + 0.06 * torch.arange(1, 31, dtype=torch.float32).view(30, 1, 1)
+    truth = torch.cat([on, ramp])
+    obs = noisy(truth, 0.03, seed)
+    res = Tracker(up_down_model(), AngleLikelihood(0.03), n_particles=256, seed=seed).track(
+        obs, truth[0]
+    )
+    assert res.free_probs is not None
+    before = float(res.free_probs[0, 5:30].mean())
+    after = float(res.free_probs[0, 40:].mean())
+    assert after > 0.5 and after > before + 0.3
+    # and it still follows the unmodelled drift
+    assert rmse(res.angles[0, 40:], truth[40:]) < 0.1
+    paper = Tracker(up_down_model(), AngleLikelihood(0.03), n_particles=256, seed=seed,
+                    mixture_config=MixtureConfig.paper()).track(obs, truth[0])
+    assert rmse(res.angles[0, 40:], truth[40:]) < rmse(paper.angles[0, 40:], truth[40:])

@@ -14,6 +14,7 @@ Everything is vectorised over ``B`` videos, ``P`` particles and ``A`` arms.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -22,6 +23,7 @@ import torch
 
 from torchballet._checks import check_finite
 from torchballet.errors import ConfigError, ShapeError
+from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.model import MotionModel
 from torchballet.track.contracts import DynamicsModel, check_init_angles
 
@@ -76,6 +78,19 @@ class MixtureConfig:
             (see :meth:`MixtureDynamics.log_weight_correction`), so a jumped particle
             takes over only where it explains the frame clearly better than the
             particles that followed the dynamics (a lost arm), not on a near-tie.
+        free_mode: give each arm's discrete state a generic "free" value beside the
+            ``K`` primitives: a free particle-arm follows constant-velocity dynamics
+            (``v += N(0, free_velocity_std)``, ``theta += v + N(0, free_position_std)``),
+            so motion the vocabulary does not explain is still followed. The switching
+            probabilities and noise should come from training data
+            (:func:`torchballet.learn.free_mode.estimate_free_mode` by cross-validation
+            over training clips, applied with :meth:`with_free_mode`); the defaults
+            below are only a fallback for models without such estimates.
+        free_enter: per-frame probability that an on-model arm turns free.
+        free_leave: per-frame probability that a free arm returns to the model (it
+            takes the primitive and phase of a mean-trajectory point near its pose).
+        free_velocity_std: radians per frame of velocity noise of the free mode.
+        free_position_std: radians of position noise per frame of the free mode.
     """
 
     pull: float = 0.2
@@ -94,6 +109,34 @@ class MixtureConfig:
     jump_fraction: float = 0.01
     relocate_fraction: float = 0.05
     jump_prior: float | None = None
+    free_mode: bool = True
+    free_enter: float = 0.02
+    free_leave: float = 0.1
+    free_velocity_std: float = 0.05
+    free_position_std: float = 0.02
+
+    @classmethod
+    def paper(cls) -> MixtureConfig:
+        """The paper's pure mixture: no free mode (particles stay on the primitives)."""
+        return cls(free_mode=False)
+
+    def with_free_mode(self, stats: FreeModeStats) -> MixtureConfig:
+        """A copy whose free mode uses switching rates and noise estimated from data.
+
+        Args:
+            stats: from :func:`torchballet.learn.free_mode.estimate_free_mode`.
+
+        Returns:
+            the new configuration (``free_mode=True``).
+        """
+        return dataclasses.replace(
+            self,
+            free_mode=True,
+            free_enter=stats.enter,
+            free_leave=stats.leave,
+            free_velocity_std=stats.velocity_std,
+            free_position_std=stats.position_std,
+        )
 
     @classmethod
     def for_mocap(cls) -> MixtureConfig:
@@ -126,6 +169,8 @@ class MixtureConfig:
             "free_fraction",
             "jump_fraction",
             "relocate_fraction",
+            "free_enter",
+            "free_leave",
         ):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -137,6 +182,8 @@ class MixtureConfig:
             "init_std",
             "free_std",
             "resync_distance",
+            "free_velocity_std",
+            "free_position_std",
         ):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
@@ -166,6 +213,10 @@ class MixtureState(NamedTuple):
         speed: speed factor ``s > 0``, :math:`(B, P, A)`.
         jumped: bool :math:`(B, P, A)`, the particle-arms that jumped to a random model
             state in the last :meth:`MixtureDynamics.predict` (``None``: none did).
+        free: bool :math:`(B, P, A)`, the particle-arms in the generic free mode
+            (``None``: no free mode).
+        velocity: radians per frame :math:`(B, P, A, J)`, the last step of each
+            particle-arm (the free mode's velocity; ``None`` without a free mode).
     """
 
     angles: torch.Tensor
@@ -173,6 +224,8 @@ class MixtureState(NamedTuple):
     phase: torch.Tensor
     speed: torch.Tensor
     jumped: torch.Tensor | None = None
+    free: torch.Tensor | None = None
+    velocity: torch.Tensor | None = None
 
 
 def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -341,7 +394,13 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
         angles = init.unsqueeze(1) + c.init_std * noise
         jumped = torch.zeros(prim.shape, dtype=torch.bool)
-        return MixtureState(angles, prim, phase, self._draw_speed(prim, generator), jumped)
+        speed = self._draw_speed(prim, generator)
+        if not c.free_mode:
+            return MixtureState(angles, prim, phase, speed, jumped)
+        # Start at the switching chain's stationary share of free arms.
+        share = c.free_enter / max(c.free_enter + c.free_leave, 1e-12)
+        free = torch.rand(prim.shape, generator=generator, dtype=self.dtype) < share
+        return MixtureState(angles, prim, phase, speed, jumped, free, torch.zeros_like(angles))
 
     def predict(
         self, state: MixtureState, generator: torch.Generator | None = None
@@ -412,7 +471,45 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         jumped = torch.zeros(k.shape, dtype=torch.bool)
         if c.jump_fraction > 0:
             pred, k, ph_new, s, jumped = self._jump(pred, k, ph_new, s, generator)
-        return MixtureState(pred, k, ph_new, s, jumped)
+        if not c.free_mode or state.free is None or state.velocity is None:
+            return MixtureState(pred, k, ph_new, s, jumped)
+        return self._free_step(state, MixtureState(pred, k, ph_new, s, jumped), generator)
+
+    def _free_step(
+        self, old: MixtureState, on: MixtureState, generator: torch.Generator | None
+    ) -> MixtureState:
+        """Switch arms between the model and the free mode; move the free ones.
+
+        ``old`` is the state before this frame, ``on`` its on-model prediction. A free
+        arm takes a constant-velocity step; an arm that leaves the free mode keeps its
+        free-mode angles and takes the primitive and phase of a mean point near them.
+        """
+        c = self.config
+        assert old.free is not None and old.velocity is not None
+        th = old.angles
+        u = torch.rand(old.free.shape, generator=generator, dtype=th.dtype)
+        z_v = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        z_p = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        v_free = old.velocity + c.free_velocity_std * z_v
+        th_free = th + v_free + c.free_position_std * z_p
+        # The switching chain: on -> free w.p. free_enter, free -> on w.p. free_leave.
+        free = torch.where(old.free, u >= c.free_leave, u < c.free_enter)
+        back = old.free & ~free  # rejoin the model this frame
+        angles = torch.where((free | back).unsqueeze(-1), th_free, on.angles)
+        k, ph, s = on.primitive, on.phase, on.speed
+        idx = back.reshape(-1).nonzero().squeeze(1)
+        if idx.numel() > 0:
+            k_r, ph_r = self._locate(
+                angles.reshape(-1, th.shape[-1]).index_select(0, idx), generator
+            )
+            s_r = self._draw_speed(k_r, generator)
+            k = k.reshape(-1).clone().index_copy_(0, idx, k_r).reshape(k.shape)
+            ph = ph.reshape(-1).clone().index_copy_(0, idx, ph_r).reshape(ph.shape)
+            s = s.reshape(-1).clone().index_copy_(0, idx, s_r).reshape(s.shape)
+        velocity = torch.where(free.unsqueeze(-1), v_free, angles - th)
+        # A free arm's angles do not come from the jump proposal: no jump correction.
+        jumped = None if on.jumped is None else on.jumped & ~(free | back)
+        return MixtureState(angles, k, ph, s, jumped, free, velocity)
 
     def log_weight_correction(self, state: MixtureState) -> torch.Tensor | None:
         """Importance factor of the jump proposal, log, :math:`(B, P, A)` (or ``None``).
@@ -545,11 +642,26 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
     def primitive_probs(self, state: MixtureState, weights: torch.Tensor) -> torch.Tensor:
         """Weighted share of each arm's particles in each primitive, :math:`(B, A, K)`.
 
+        Free-mode particles count for no primitive, so each row sums to ``1 - free``.
+
         Args:
             state: the weighted particles.
             weights: normalised per-arm weights :math:`(B, P, A)`.
         """
         b, _, a = weights.shape
+        if state.free is not None:  # free arms belong to no primitive
+            weights = weights.masked_fill(state.free, 0.0)
         prim = state.primitive.transpose(1, 2)  # (B, A, P)
         out = torch.zeros(b, a, self.n_primitives, dtype=weights.dtype)
         return out.scatter_add_(2, prim, weights.transpose(1, 2).contiguous())
+
+    def free_probs(self, state: MixtureState, weights: torch.Tensor) -> torch.Tensor | None:
+        """Weighted share of each arm's particles in the free mode, :math:`(B, A)`.
+
+        Args:
+            state: the weighted particles.
+            weights: normalised per-arm weights :math:`(B, P, A)`.
+        """
+        if state.free is None:
+            return None
+        return (weights * state.free.to(weights.dtype)).sum(1)
