@@ -443,3 +443,32 @@ def test_free_mode_probability_rises_off_model(seed: int) -> None:
     paper = Tracker(up_down_model(), AngleLikelihood(0.03), n_particles=256, seed=seed,
                     mixture_config=MixtureConfig.paper()).track(obs, truth[0])
     assert rmse(res.angles[0, 40:], truth[40:]) < rmse(paper.angles[0, 40:], truth[40:])
+
+
+def test_save_load_roundtrip_and_confidence(tmp_path: Any) -> None:
+    truth, _ = up_down_truth(12)
+    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=32).track(
+        noisy(truth, 0.1, 0), truth[0]
+    )
+    assert res.confidence is not None and res.confidence.shape == (1, 12, 2)
+    assert bool(((res.confidence >= 0) & (res.confidence <= 1)).all())
+    paths = res.save(tmp_path / "out", primitive_names=["up", "down"], fps=25.0)
+    assert sorted(p.name for p in paths) == ["track.json", "track.npz"]
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".tmp")]
+    back = TrackResult.load(tmp_path / "out")
+    torch.testing.assert_close(back.angles, res.angles)
+    assert back.confidence is not None
+    torch.testing.assert_close(back.confidence, res.confidence)
+    assert back.segments == res.segments
+    assert "T=12" in repr(back) and "tensor" not in repr(back)
+    with pytest.raises(TorchballetError, match="track"):
+        TrackResult.load(tmp_path / "missing")
+
+
+def test_confidence_drops_when_the_observations_stop() -> None:
+    truth, _ = up_down_truth(30)
+    obs = noisy(truth, 0.05, 0)
+    obs[15:] = float("nan")  # no information: the cloud spreads
+    res = Tracker(up_down_model(), AngleLikelihood(0.05), n_particles=256).track(obs, truth[0])
+    assert res.confidence is not None
+    assert float(res.confidence[0, 25:].mean()) < float(res.confidence[0, 5:15].mean()) - 0.2

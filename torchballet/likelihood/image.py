@@ -1,12 +1,23 @@
 """The image likelihood of arm poses: edges x texture, with the distortion factor.
 
-``ImageLikelihood`` holds the body, the camera, a frozen configuration and the learned
-appearance (reference block histograms). Per frame, :meth:`ImageLikelihood.prepare`
-computes everything that does not depend on the particles (Canny edges, line
-segments, their torso explanation, colour features); :meth:`ImageLikelihood.log_likelihood`
-then scores a whole ``(B, P)`` particle set at once (seed paper, sections 3.2-3.3):
-per limb ``log P = edge + texture``, blended by the distortion factor, summed over
-the four limbs (the limbs' measurements multiply).
+``ImageLikelihood`` holds the body, the camera, a frozen configuration and what it
+learns of each video: a background model (:mod:`~torchballet.likelihood.background`),
+the arms' appearance (:mod:`~torchballet.likelihood.foreground`) and, for the paper's
+texture term, reference block histograms. :meth:`ImageLikelihood.initialize` fits
+them on the first frame of every video at its known pose; :meth:`ImageLikelihood.update`
+keeps them up to date from each frame's estimate and its confidence. Per frame,
+:meth:`ImageLikelihood.prepare` computes everything that does not depend on the
+particles (Canny edges, line segments weighted by their torso explanation and by the
+foreground / background contrast across them, the per-limb log-likelihood-ratio
+maps); :meth:`ImageLikelihood.log_likelihood` then scores a whole ``(B, P)`` particle
+set at once (seed paper, sections 3.2-3.3): per limb ``log P = edge + texture``,
+blended by the distortion factor, summed over the four limbs (the limbs'
+measurements multiply).
+
+Two texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"`` (the
+default), the foreground-versus-background log-likelihood ratio of the limb's block
+samples, and ``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the
+first frame.
 """
 
 from __future__ import annotations
@@ -21,12 +32,30 @@ from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.body.projection import LimbProjection, project_limbs, torso_lines
 from torchballet.errors import ConfigError, NotFittedError, ShapeError
+from torchballet.likelihood.background import (
+    BackgroundModel,
+    background_log_density,
+    brightness_gain,
+    fit_background,
+    limb_distance,
+    select_videos,
+    update_background,
+)
 from torchballet.likelihood.distortion import apply_distortion
 from torchballet.likelihood.edges import (
     EDGE_DETECTORS,
     SegmentSet,
+    contrast_weights,
     edge_maps,
     segments_from_edges,
+)
+from torchballet.likelihood.foreground import (
+    AppearanceModel,
+    fit_foreground,
+    foreground_probability,
+    log_ratio_maps,
+    ratio_texture_log_likelihood,
+    update_foreground,
 )
 from torchballet.likelihood.springs import explained_by_lines, grouped_log_support
 from torchballet.likelihood.texture import (
@@ -36,7 +65,16 @@ from torchballet.likelihood.texture import (
 )
 from torchballet.track.contracts import MeasurementModel
 
-__all__ = ["ImageLikelihoodConfig", "Observation", "LikelihoodTerms", "ImageLikelihood"]
+__all__ = [
+    "TEXTURE_MODELS",
+    "ImageLikelihoodConfig",
+    "Observation",
+    "LikelihoodTerms",
+    "ImageLikelihood",
+]
+
+#: Names of the texture terms :class:`ImageLikelihoodConfig` accepts.
+TEXTURE_MODELS = ("ratio", "kl")
 
 
 @dataclass(frozen=True)
@@ -63,7 +101,8 @@ class ImageLikelihoodConfig:
         blocks_across: texture blocks across each limb.
         samples_along: samples per block along the limb.
         samples_across: samples per block across the limb.
-        bins: histogram bins per colour channel (``bins ** 3`` joint bins).
+        bins: histogram bins per colour channel (``bins ** 3`` joint bins) of the
+            ``"kl"`` texture term.
         texture_weight: ``lambda``, weight of ``-sum KL``.
         kl_eps: KL smoothing per bin.
         chunk_size: most particles (``B * P``) scored in one pass; larger sets go in
@@ -71,6 +110,35 @@ class ImageLikelihoodConfig:
             the pruning bound).
         distortion: blend each limb's term by the distortion factor (section 3.3), so
             a foreshortened limb's measurement counts less.
+        texture_model: ``"ratio"`` (foreground / background log-likelihood ratio of the
+            limb's samples) or ``"kl"`` (the paper's KL to the first frame's blocks).
+        colour_bins: bins per colour channel of the background and foreground colour
+            histograms.
+        bg_std_floor: least standard deviation of a background pixel's Gaussian
+            (colour feature units, ``[0, 1]``).
+        bg_window: neighbourhood (pixels, odd) of a background pixel's first variance.
+        bg_global_weight: share of the global background histogram in a known
+            pixel's background density.
+        bg_uniform: share of the uniform density in the global background density.
+        bg_rate: running-update rate of the background per frame.
+        bg_margin: pixels nearer than this to the estimate's silhouette are not
+            learned as background, in units of the upper arm's image radius.
+        gain_compensation: divide out a global brightness gain (lighting drift) before
+            comparing a frame with its background.
+        fg_uniform: share of the uniform density in each limb's colour model.
+        fg_rate: update rate of the limbs' colour models per confident frame.
+        fg_min_confidence: least confidence of an arm's estimate for its limbs'
+            colour models to be updated.
+        fg_inset: only pixels deeper than this inside a limb (pixels) train its
+            colour model.
+        ratio_weight: weight of the ``"ratio"`` texture term.
+        ratio_clip: soft bound on a block's mean log ratio.
+        edge_contrast: weight each line segment by the foreground / background
+            contrast across it, so texture edges inside the clothing and edges of the
+            room's clutter count little.
+        edge_contrast_floor: least weight of a segment with no contrast.
+        edge_contrast_offset: distance of the contrast samples from a segment, in
+            units of the upper arm's image radius.
     """
 
     canny_low: float = 0.08
@@ -94,6 +162,24 @@ class ImageLikelihoodConfig:
     kl_eps: float = 1e-3
     chunk_size: int = 4096
     distortion: bool = True
+    texture_model: str = "ratio"
+    colour_bins: int = 8
+    bg_std_floor: float = 0.02
+    bg_window: int = 5
+    bg_global_weight: float = 0.1
+    bg_uniform: float = 0.05
+    bg_rate: float = 0.05
+    bg_margin: float = 1.0
+    gain_compensation: bool = True
+    fg_uniform: float = 0.2
+    fg_rate: float = 0.1
+    fg_min_confidence: float = 0.5
+    fg_inset: float = 1.0
+    ratio_weight: float = 1.0
+    ratio_clip: float = 3.0
+    edge_contrast: bool = True
+    edge_contrast_floor: float = 0.2
+    edge_contrast_offset: float = 0.4
 
     def __post_init__(self) -> None:
         positive = {
@@ -102,6 +188,9 @@ class ImageLikelihoodConfig:
             "spring_sigma": self.spring_sigma,
             "edge_eps": self.edge_eps,
             "kl_eps": self.kl_eps,
+            "bg_std_floor": self.bg_std_floor,
+            "ratio_clip": self.ratio_clip,
+            "edge_contrast_offset": self.edge_contrast_offset,
         }
         for name, value in positive.items():
             if not value > 0:
@@ -129,6 +218,36 @@ class ImageLikelihoodConfig:
                 raise ConfigError(f"ImageLikelihoodConfig.{name} must be >= 1, got {count}")
         if self.orientation_power < 0 or self.edge_weight < 0 or self.texture_weight < 0:
             raise ConfigError("orientation_power, edge_weight and texture_weight must be >= 0")
+        if self.texture_model not in TEXTURE_MODELS:
+            raise ConfigError(
+                f"ImageLikelihoodConfig.texture_model must be one of "
+                f"{', '.join(TEXTURE_MODELS)}, got {self.texture_model!r}"
+            )
+        shares = {
+            "bg_global_weight": (self.bg_global_weight, True),
+            "bg_uniform": (self.bg_uniform, False),
+            "bg_rate": (self.bg_rate, True),
+            "fg_uniform": (self.fg_uniform, False),
+            "fg_rate": (self.fg_rate, True),
+            "fg_min_confidence": (self.fg_min_confidence, True),
+            "edge_contrast_floor": (self.edge_contrast_floor, True),
+        }
+        for name, (value, zero_ok) in shares.items():
+            if not ((0.0 <= value if zero_ok else 0.0 < value) and value <= 1.0):
+                low = "0 <=" if zero_ok else "0 <"
+                raise ConfigError(f"ImageLikelihoodConfig.{name} must be {low} x <= 1, got {value}")
+        if self.colour_bins < 2 or self.bg_window < 1 or self.bg_window % 2 == 0:
+            raise ConfigError(
+                f"need colour_bins >= 2 and an odd bg_window >= 1, got {self.colour_bins}, "
+                f"{self.bg_window}"
+            )
+        if self.bg_margin < 0 or self.fg_inset < 0 or self.ratio_weight < 0:
+            raise ConfigError("bg_margin, fg_inset and ratio_weight must be >= 0")
+
+    @property
+    def needs_background(self) -> bool:
+        """Whether :meth:`ImageLikelihood.prepare` reads the background model."""
+        return self.texture_model == "ratio" or self.edge_contrast
 
 
 @dataclass(frozen=True)
@@ -141,12 +260,18 @@ class Observation:
             segments explained by the torso outline), shape :math:`(B, S)`.
         features: colour features ``(r, g, intensity)``, shape :math:`(B, 3, H, W)`.
         edges: the Canny edge map, shape :math:`(B, 1, H, W)`.
+        log_ratio: per-limb foreground / background log-likelihood ratio of every
+            pixel, shape :math:`(B, 4, H, W)` (``None`` for the ``"kl"`` texture term).
+        foreground: probability that a pixel shows an arm, shape :math:`(B, 1, H, W)`
+            (``None`` without the background model).
     """
 
     segments: SegmentSet
     segment_weight: torch.Tensor
     features: torch.Tensor
     edges: torch.Tensor
+    log_ratio: torch.Tensor | None = None
+    foreground: torch.Tensor | None = None
 
     @property
     def batch_size(self) -> int:
@@ -176,7 +301,7 @@ class LikelihoodTerms(NamedTuple):
 
 
 class ImageLikelihood(MeasurementModel):
-    """Edge (virtual springs) x texture (block histograms, KL) likelihood of arm poses.
+    """Edge (virtual springs) x texture likelihood of arm poses, adapting to each video.
 
     Args:
         body: the body model.
@@ -184,18 +309,24 @@ class ImageLikelihood(MeasurementModel):
         config: hyper-parameters.
 
     Attributes:
-        reference_: reference block histograms, shape :math:`(4, n_blocks, bins^3)`,
-            set by :meth:`fit_appearance`.
+        background_: the :class:`~torchballet.likelihood.background.BackgroundModel`
+            of the ``B`` videos, set by :meth:`initialize` and kept up to date by
+            :meth:`update`.
+        appearance_: the per-limb colour models
+            (:class:`~torchballet.likelihood.foreground.AppearanceModel`), likewise.
+        reference_: reference block histograms of the ``"kl"`` texture term, shape
+            :math:`(B, 4, n_blocks, bins^3)`, fixed after :meth:`initialize`.
 
     Example:
         >>> body = ArmBody()
         >>> cam = Camera.fit_to_image(body, 60, 80)
         >>> lik = ImageLikelihood(body, cam)
-        >>> frame = torch.rand(3, 60, 80)
-        >>> _ = lik.fit_appearance(frame, torch.zeros(2, 4))
-        >>> obs = lik.prepare(frame[None])
-        >>> lik.log_likelihood(torch.zeros(1, 16, 2, 4), obs).shape
-        torch.Size([1, 16])
+        >>> frames = torch.rand(1, 3, 60, 80)
+        >>> lik.initialize(frames, torch.zeros(1, 2, 4))
+        >>> obs = lik.prepare(frames)
+        >>> lik.log_likelihood_arms(torch.zeros(1, 16, 2, 4), obs).shape
+        torch.Size([1, 16, 2])
+        >>> lik.update(frames, torch.zeros(1, 2, 4), torch.ones(1, 2))
     """
 
     def __init__(
@@ -205,6 +336,16 @@ class ImageLikelihood(MeasurementModel):
         self.camera = camera
         self.config = config or ImageLikelihoodConfig()
         self.reference_: torch.Tensor | None = None
+        self.background_: BackgroundModel | None = None
+        self.appearance_: AppearanceModel | None = None
+
+    def with_config(self, config: ImageLikelihoodConfig) -> ImageLikelihood:
+        """Another likelihood of the same body and camera sharing this one's learned state."""
+        other = ImageLikelihood(self.body, self.camera, config)
+        other.reference_ = self.reference_
+        other.background_ = self.background_
+        other.appearance_ = self.appearance_
+        return other
 
     # -- projection ---------------------------------------------------------------
     def project(self, angles: torch.Tensor) -> LimbProjection:
@@ -216,25 +357,102 @@ class ImageLikelihood(MeasurementModel):
             samples_along=c.samples_along, samples_across=c.samples_across,
         )
 
-    # -- appearance -----------------------------------------------------------------
+    def _radius_px(self) -> float:
+        return float(self.body.upper_arm_radius * self.camera.scale)
+
+    # -- learning from the video ------------------------------------------------------
     def fit_appearance(self, frame: torch.Tensor, angles: torch.Tensor) -> ImageLikelihood:
-        """Learn each block's reference colour histogram from a frame at a known pose.
+        """Learn from one frame at a known pose (:meth:`initialize` for one video).
 
         Args:
             frame: RGB in ``[0, 1]`` with shape :math:`(3, H, W)` (the first frame).
             angles: the pose in that frame, radians, shape :math:`(A=2, J=4)`.
 
         Returns:
-            ``self``.
+            ``self``; its models then serve any batch of frames of this video.
         """
         check_shape(frame, (3, None, None), "frame")
         check_shape(angles, (2, 4), "angles")
-        check_finite(angles, "angles")
-        features = self._features(frame[None])
-        proj = self.project(angles[None, None].to(torch.float32))
-        hist = block_histograms(features, proj.samples, self.config.bins)  # (1, 1, 4, nb, n)
-        self.reference_ = hist[0, 0].detach()
+        self.initialize(frame[None], angles[None])
         return self
+
+    def initialize(self, first_observation: torch.Tensor, pose: torch.Tensor) -> None:
+        """Learn each video's background, arm colours and reference blocks.
+
+        Args:
+            first_observation: the first frame of each video, RGB in ``[0, 1]``,
+                :math:`(B, 3, H, W)`.
+            pose: the pose in that frame, radians :math:`(B, A=2, J=4)`.
+        """
+        c = self.config
+        check_shape(first_observation, (None, 3, None, None), "first_observation")
+        check_shape(pose, (first_observation.shape[0], 2, 4), "pose")
+        check_finite(pose, "pose")
+        features = self._features(first_observation)
+        pose = pose.detach().to(torch.float32)
+        proj = self.project(pose[:, None])
+        hist = block_histograms(features, proj.samples, c.bins)  # (B, 1, 4, nb, n)
+        self.reference_ = hist[:, 0].detach()
+        h, w = features.shape[-2:]
+        distance = limb_distance(pose, self.body, self.camera, h, w)
+        self.background_ = fit_background(
+            features, distance, margin=c.bg_margin * self._radius_px(), bins=c.colour_bins,
+            std_floor=c.bg_std_floor, window=c.bg_window,
+        )
+        self.appearance_ = fit_foreground(
+            features, distance, bins=c.colour_bins, inset=c.fg_inset
+        )
+
+    def update(
+        self, observations: torch.Tensor, pose: torch.Tensor, confidence: torch.Tensor
+    ) -> None:
+        """Keep the background and the arms' colours up to date after a frame.
+
+        The background learns the pixels away from the estimate's silhouette at
+        ``bg_rate`` times the video's confidence (the lower of its two arms'); each
+        limb's colour model learns its pixels at ``fg_rate`` times its arm's
+        confidence when that is at least ``fg_min_confidence``. The ``"kl"`` reference
+        blocks stay those of the first frame (the paper's fixed appearance).
+
+        Args:
+            observations: the frame just tracked, RGB in ``[0, 1]``, :math:`(B, 3, H, W)`.
+            pose: its estimate, radians :math:`(B, A=2, J=4)`.
+            confidence: trust in the estimate per arm in ``[0, 1]``, :math:`(B, A=2)`.
+
+        Raises:
+            NotFittedError: before :meth:`initialize`.
+        """
+        c = self.config
+        if self.background_ is None or self.appearance_ is None:
+            raise NotFittedError("ImageLikelihood.initialize must be called before update")
+        check_shape(observations, (None, 3, None, None), "observations")
+        nb = observations.shape[0]
+        check_shape(pose, (nb, 2, 4), "pose")
+        check_shape(confidence, (nb, 2), "confidence")
+        check_finite(pose, "pose")
+        check_finite(confidence, "confidence")
+        features = self._features(observations)
+        h, w = features.shape[-2:]
+        bg = select_videos(self.background_, nb)
+        if tuple(bg.mean.shape[-2:]) != (h, w):
+            raise ShapeError(
+                f"frames are {h}x{w} but the likelihood was initialised on "
+                f"{bg.mean.shape[-2]}x{bg.mean.shape[-1]} frames"
+            )
+        fg = self.appearance_
+        if fg.batch_size == 1 and nb > 1:
+            fg = AppearanceModel(fg.histogram.expand(nb, -1, -1))
+        distance = limb_distance(pose.detach(), self.body, self.camera, h, w)
+        conf = confidence.detach().to(torch.float32)
+        self.background_ = update_background(
+            bg, features, distance, conf.amin(1), rate=c.bg_rate,
+            margin=c.bg_margin * self._radius_px(), std_floor=c.bg_std_floor,
+            window=c.bg_window,
+        )
+        self.appearance_ = update_foreground(
+            fg, features, distance, conf, rate=c.fg_rate,
+            min_confidence=c.fg_min_confidence, inset=c.fg_inset,
+        )
 
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
@@ -246,6 +464,55 @@ class ImageLikelihood(MeasurementModel):
         return colour_features(frames.to(torch.float32))
 
     # -- per frame ------------------------------------------------------------------
+    def _models_for(self, features: torch.Tensor) -> tuple[BackgroundModel, AppearanceModel]:
+        if self.background_ is None or self.appearance_ is None:
+            raise NotFittedError(
+                "ImageLikelihood.initialize(first_frames, poses) (or fit_appearance) must "
+                "be called before prepare: the background and arm colour models are learned "
+                "from the first frame"
+            )
+        nb = features.shape[0]
+        bg = select_videos(self.background_, nb)
+        if tuple(bg.mean.shape[-2:]) != tuple(features.shape[-2:]):
+            raise ShapeError(
+                f"frames are {features.shape[-2]}x{features.shape[-1]} but the likelihood was "
+                f"initialised on {bg.mean.shape[-2]}x{bg.mean.shape[-1]} frames"
+            )
+        fg = self.appearance_
+        if fg.batch_size != nb:
+            if fg.batch_size != 1:
+                raise ShapeError(
+                    f"the appearance was learned on B={fg.batch_size} videos but the frames "
+                    f"have B={nb}"
+                )
+            fg = AppearanceModel(fg.histogram.expand(nb, -1, -1))
+        return bg, fg
+
+    def background_log_density(self, frames: torch.Tensor) -> torch.Tensor:
+        """``log p_bg`` of every pixel of a batch of frames, :math:`(B, 1, H, W)`."""
+        features = self._features(frames)
+        bg, _ = self._models_for(features)
+        return self._log_background(bg, features)
+
+    def _log_background(self, bg: BackgroundModel, features: torch.Tensor) -> torch.Tensor:
+        c = self.config
+        gain = brightness_gain(bg, features) if c.gain_compensation else None
+        return background_log_density(
+            bg, features, global_weight=c.bg_global_weight, uniform=c.bg_uniform, gain=gain
+        )
+
+    def foreground_probability(self, frames: torch.Tensor) -> torch.Tensor:
+        """Probability that each pixel shows an arm, :math:`(B, 1, H, W)` (a diagnostic).
+
+        Args:
+            frames: RGB in ``[0, 1]`` with shape :math:`(B, 3, H, W)`.
+        """
+        check_shape(frames, (None, 3, None, None), "frames")
+        features = self._features(frames)
+        bg, fg = self._models_for(features)
+        log_bg = self._log_background(bg, features)
+        return foreground_probability(fg, features, log_bg, uniform=self.config.fg_uniform)
+
     def prepare(self, frames: torch.Tensor) -> Observation:
         """Compute the particle-independent structures of a batch of frames.
 
@@ -255,6 +522,10 @@ class ImageLikelihood(MeasurementModel):
 
         Returns:
             the :class:`Observation`.
+
+        Raises:
+            NotFittedError: before :meth:`initialize` when the configuration uses the
+                background model (the ``"ratio"`` texture or ``edge_contrast``).
         """
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
@@ -270,18 +541,47 @@ class ImageLikelihood(MeasurementModel):
                 orientation_power=c.orientation_power,
             )
             weight = weight * (1.0 - explained)
-        return Observation(segments=segments, segment_weight=weight, features=features, edges=edges)
+        log_ratio = prob = None
+        if c.needs_background:
+            bg, fg = self._models_for(features)
+            log_bg = self._log_background(bg, features)
+            if c.texture_model == "ratio":
+                log_ratio = log_ratio_maps(fg, features, log_bg, uniform=c.fg_uniform)
+            prob = foreground_probability(fg, features, log_bg, uniform=c.fg_uniform)
+            if c.edge_contrast:
+                contrast = contrast_weights(
+                    segments, prob, offset=c.edge_contrast_offset * self._radius_px()
+                )
+                floor = c.edge_contrast_floor
+                weight = weight * (floor + (1.0 - floor) * contrast)
+        return Observation(
+            segments=segments, segment_weight=weight, features=features, edges=edges,
+            log_ratio=log_ratio, foreground=prob,
+        )
 
     # -- per particle -------------------------------------------------------------------
     def _check(self, angles: torch.Tensor, observation: Observation) -> None:
-        if self.reference_ is None:
-            raise NotFittedError(
-                "ImageLikelihood.fit_appearance(frame, angles) must be called before scoring"
-            )
         if not isinstance(observation, Observation):
             raise ShapeError(
                 "observation must come from ImageLikelihood.prepare, got "
                 f"{type(observation).__name__}"
+            )
+        if self.config.texture_model == "kl":
+            if self.reference_ is None:
+                raise NotFittedError(
+                    "ImageLikelihood.initialize (or fit_appearance) must be called before "
+                    "scoring"
+                )
+            n_ref = self.reference_.shape[0]
+            if n_ref not in (1, observation.batch_size):
+                raise ShapeError(
+                    f"the reference appearance is for B={n_ref} videos but the observation "
+                    f"has B={observation.batch_size} frames"
+                )
+        elif observation.log_ratio is None:
+            raise ShapeError(
+                "the observation has no log-ratio maps: prepare it with a likelihood whose "
+                "texture_model is 'ratio'"
             )
         check_shape(angles, (None, None, 2, 4), "angles")
         if angles.shape[0] != observation.batch_size:
@@ -351,18 +651,27 @@ class ImageLikelihood(MeasurementModel):
             per_limb = apply_distortion(per_limb, ratio)
         return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
 
-    def initialize(self, first_observation: torch.Tensor, pose: torch.Tensor) -> None:
-        """Learn the appearance from the first frame of video 0 at its pose.
-
-        Args:
-            first_observation: frames :math:`(B, 3, H, W)`.
-            pose: radians :math:`(B, A, J)`.
-        """
-        self.fit_appearance(first_observation[0], pose[0])
-
     def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
         """Shoulder, elbow, wrist pixels :math:`(B, T, A, 3, 2)` of poses :math:`(B, T, A, J)`."""
         return keypoints_2d(angles, self.body, self.camera)
+
+    def confidence(self, particles: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """Posterior certainty per arm from the image spread of elbow and wrist, :math:`(B, A)`.
+
+        ``s`` is the weighted root-mean-square distance of the particles' elbow and wrist
+        pixels from their weighted mean, divided by the arm's length in pixels;
+        the confidence is ``exp(-(s / 0.1)^2)``.
+
+        Args:
+            particles: :math:`(B, P, A, J)`.
+            weights: normalised per-arm weights :math:`(B, P, A)`.
+        """
+        kp = keypoints_2d(particles, self.body, self.camera)[..., 1:, :]  # (B, P, A, 2, 2)
+        mean = torch.einsum("bpa,bpakc->bakc", weights, kp)
+        d2 = ((kp - mean.unsqueeze(1)) ** 2).sum(-1).mean(-1)  # (B, P, A)
+        spread = (weights * d2).sum(1).clamp_min(0).sqrt()
+        arm_px = self.body.arm_length * self.camera.scale
+        return torch.exp(-((spread / (0.1 * arm_px)) ** 2))
 
     def _limb_terms(
         self, angles: torch.Tensor, obs: Observation
@@ -379,7 +688,6 @@ class ImageLikelihood(MeasurementModel):
         self, angles: torch.Tensor, obs: Observation
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = self.config
-        assert self.reference_ is not None
         nb, npart = angles.shape[:2]
         proj = self.project(angles)
         # The four limbs as groups: line frames and pruning masks in one pass, the pair
@@ -393,8 +701,15 @@ class ImageLikelihood(MeasurementModel):
         edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
         if c.edge_weight != 1.0:
             edge = c.edge_weight * edge
-        texture = texture_log_likelihood(
-            obs.features, proj.samples, self.reference_,
-            bins=c.bins, weight=c.texture_weight, eps=c.kl_eps,
-        )
+        if c.texture_model == "ratio":
+            assert obs.log_ratio is not None
+            texture = ratio_texture_log_likelihood(
+                obs.log_ratio, proj.samples, weight=c.ratio_weight, clip=c.ratio_clip
+            )
+        else:
+            assert self.reference_ is not None
+            texture = texture_log_likelihood(
+                obs.features, proj.samples, self.reference_,
+                bins=c.bins, weight=c.texture_weight, eps=c.kl_eps,
+            )
         return edge, texture, proj.length_ratio

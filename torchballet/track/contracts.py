@@ -119,6 +119,22 @@ class MeasurementModel(ABC):
         """
         return weighted_mean(particles, weights)
 
+    def confidence(self, particles: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """How sure the posterior is of each arm, in ``[0, 1]``, :math:`(B, A)`.
+
+        The default reads the weighted spread ``s`` of the particles' joint angles
+        (radians, root mean square over joints) as ``exp(-(s / 0.15)^2)``; a model
+        with a camera can measure the spread in the image instead.
+
+        Args:
+            particles: :math:`(B, P, A, J)`.
+            weights: normalised per-arm weights :math:`(B, P, A)`.
+        """
+        mean = weighted_mean(particles, weights)
+        d2 = ((particles - mean.unsqueeze(1)) ** 2).mean(-1)  # (B, P, A)
+        spread = (weights * d2).sum(1).clamp_min(0).sqrt()
+        return torch.exp(-((spread / 0.15) ** 2))
+
     def keypoints(self, angles: torch.Tensor) -> torch.Tensor | None:
         """Shoulder, elbow and wrist pixels of poses, or ``None`` without a camera.
 

@@ -12,7 +12,6 @@ import functools
 import math
 import sys
 from collections.abc import Iterable, Iterator, Sized
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,81 +26,11 @@ from torchballet.track.contracts import DynamicsModel, MeasurementModel
 from torchballet.track.filter import StepResult, condensation_step
 from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.resampling import get_resampler
+from torchballet.track.result import TrackResult, segments_from_probs
 
 __all__ = ["Tracker", "TrackResult", "segments_from_probs"]
 
-#: Per video, per arm, the runs ``(start, end, k)`` of the most probable primitive.
-Segments = list[list[list[tuple[int, int, int]]]]
-
 _DYNAMICS = ("mixture", "constant_velocity")
-
-
-@dataclass
-class TrackResult:
-    """What the tracker returns for ``B`` sequences of ``T`` frames.
-
-    Attributes:
-        angles: posterior-mean joint angles, radians, :math:`(B, T, A, J)`.
-        keypoints: shoulder, elbow and wrist pixels :math:`(B, T, A, 3, 2)`, or ``None``
-            when the likelihood has no camera (its ``keypoints`` returns ``None``).
-        primitive_probs: likelihood-weighted share of particles in each primitive,
-            :math:`(B, T, A, K)` (the paper's Fig. 6); ``None`` for constant velocity.
-        segments: per video, per arm, runs ``(start, end, k)`` (end exclusive) of the
-            most probable primitive; empty lists for constant velocity.
-        ess: effective sample size after weighting, :math:`(B, T)` (the smaller of the
-            two arms' when they are weighted separately).
-        log_evidence: ``log p(z_1..z_T)`` summed over non-degenerate frames, :math:`(B,)`.
-        degenerate: frames where every particle (of an arm, when weighted separately)
-            had likelihood 0, bool :math:`(B, T)`.
-        free_probs: posterior probability of the dynamics' generic ("free") mode per
-            frame and arm, :math:`(B, T, A)`; ``None`` when the dynamics has none.
-        history: with ``track(..., keep_history=True)``, every frame's filter step
-            (:class:`~torchballet.track.filter.StepResult`: weighted particles, their
-            log-weights and the resampling ancestors), for smoothing; else ``None``.
-    """
-
-    angles: torch.Tensor
-    keypoints: torch.Tensor | None
-    primitive_probs: torch.Tensor | None
-    segments: Segments
-    ess: torch.Tensor
-    log_evidence: torch.Tensor
-    degenerate: torch.Tensor
-    free_probs: torch.Tensor | None = None
-    history: list[StepResult] | None = None
-
-    @property
-    def n_frames(self) -> int:
-        """Number of frames ``T``."""
-        return int(self.angles.shape[1])
-
-
-def segments_from_probs(primitive_probs: torch.Tensor) -> Segments:
-    """Segments from primitive probabilities: the argmax per frame, equal runs merged.
-
-    Args:
-        primitive_probs: :math:`(B, T, A, K)`.
-
-    Returns:
-        per video, per arm, a list of ``(start, end, k)`` covering ``0..T``.
-
-    Example:
-        >>> p = torch.tensor([[1., 0.], [1., 0.], [0., 1.]]).view(1, 3, 1, 2)
-        >>> segments_from_probs(p)
-        [[[(0, 2, 0), (2, 3, 1)]]]
-    """
-    best = primitive_probs.argmax(-1)  # (B, T, A)
-    out: Segments = []
-    for b in range(best.shape[0]):
-        arms = []
-        for a in range(best.shape[2]):
-            vals, counts = torch.unique_consecutive(best[b, :, a], return_counts=True)
-            ends = torch.cumsum(counts, 0).tolist()
-            starts = [0, *ends[:-1]]
-            arms.append([(int(s), int(e), int(v)) for s, e, v in zip(starts, ends, vals.tolist())])
-        out.append(arms)
-    return out
-
 
 def _to_float_frames(x: torch.Tensor) -> torch.Tensor:
     if x.dtype == torch.uint8:
@@ -324,6 +253,7 @@ class Tracker:
         free_out: list[torch.Tensor] = []
         ess_out: list[torch.Tensor] = []
         degen_out: list[torch.Tensor] = []
+        conf_out: list[torch.Tensor] = []
         history: list[StepResult] | None = [] if keep_history else None
         state: Any = None
         lw = torch.empty(0)
@@ -374,6 +304,8 @@ class Tracker:
             ess_out.append(ess.amin(-1) if ess.dim() == 2 else ess)
             degen = res.degenerate
             degen_out.append(degen.any(-1) if degen.dim() == 2 else degen)
+            dead = degen if degen.dim() == 2 else degen.unsqueeze(-1).expand(b, 2)
+            conf_out.append(lik.confidence(particles, w).masked_fill(dead, 0.0))
             log_evidence = log_evidence + res.log_evidence.double()
             state, lw = res.next_state, res.next_log_weights
             if history is not None:
@@ -401,5 +333,6 @@ class Tracker:
             log_evidence=log_evidence,
             degenerate=torch.stack(degen_out, dim=1),
             free_probs=torch.stack(free_out, dim=1) if free_out else None,
+            confidence=torch.stack(conf_out, dim=1),
             history=history,
         )
