@@ -17,7 +17,7 @@ import torch
 
 from torchballet.errors import ConfigError
 
-__all__ = ["DemoConfig", "run_demo", "keypoint_errors"]
+__all__ = ["DemoConfig", "run_demo"]
 
 _MARKER = ".torchballet-demo"
 
@@ -46,20 +46,6 @@ class DemoConfig:
     threads: int = 1
 
 
-def keypoint_errors(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
-    """Mean 2-D distance of elbows and wrists per frame.
-
-    Args:
-        pred: keypoints with shape :math:`(T, A=2, 3, 2)`.
-        truth: keypoints with shape :math:`(T, A=2, 3, 2)`.
-
-    Returns:
-        per-frame mean pixel error of the 4 elbow/wrist points, shape :math:`(T,)`.
-    """
-    d = (pred[:, :, 1:] - truth[:, :, 1:]).norm(dim=-1)  # (T, 2, 2)
-    return d.mean(dim=(1, 2))
-
-
 def _prepare_out(out: Path) -> None:
     if out.exists() and any(out.iterdir()) and not (out / _MARKER).exists():
         raise ConfigError(
@@ -85,14 +71,14 @@ def run_demo(
 
     from torchballet.body import ArmBody, Camera, keypoints_2d
     from torchballet.data import synthetic_ballet
+    from torchballet.evaluate.metrics import arm_length_px, keypoint_errors, lost_share
+    from torchballet.evaluate.presets import build_tracker
     from torchballet.learn import fit_clips
-    from torchballet.likelihood import ImageLikelihood, ImageLikelihoodConfig
     from torchballet.render import render_video
     from torchballet.render.io import write_video
     from torchballet.render.overlay import draw_overlay
     from torchballet.report.learn_plots import plot_segmentation, plot_vocabulary_graph
     from torchballet.report.poses import plot_clip_segments, plot_standard_poses
-    from torchballet.track import Tracker
 
     cfg = config or DemoConfig()
     torch.set_num_threads(cfg.threads)
@@ -132,26 +118,17 @@ def run_demo(
         )
         write_video(out / f"video_{view}.mp4", frames, cfg.fps, overwrite=True)
         truth_kp = keypoints_2d(truth_angles, body, cam)
-        arm_len = float(
-            (truth_kp[:, :, 1] - truth_kp[:, :, 0]).norm(dim=-1).mean()
-            + (truth_kp[:, :, 2] - truth_kp[:, :, 1]).norm(dim=-1).mean()
-        )
-        arm_full = (body.upper_arm_length + body.forearm_length) * cam.scale
+        arm_full = arm_length_px(body, cam)
         arm_px[view] = arm_full
-        for name, dyn, dist in (
-            ("mixture", "mixture", True),
-            ("constant_velocity", "constant_velocity", True),
-            ("mixture_no_distortion", "mixture", False),
-        ):
-            lik = ImageLikelihood(body, cam, ImageLikelihoodConfig(distortion=dist))
-            tracker = Tracker(model, lik, n_particles=cfg.n_particles, dynamics=dyn, seed=seed)
+        for name in ("mixture", "constant_velocity", "mixture_no_distortion"):
+            tracker = build_tracker(name, model, (body, cam), cfg.n_particles, seed)
             t0 = time.perf_counter()
             res = tracker.track(frames, truth_angles[0])
             dt = time.perf_counter() - t0
             pred_kp = keypoints_2d(res.angles[0], body, cam)
             err = keypoint_errors(pred_kp, truth_kp)
             curves[f"{view}/{name}"] = err
-            lost = float((err > 0.15 * arm_full).float().mean())
+            lost = lost_share(err, arm_full)
             rows.append(
                 {
                     "view": view,
@@ -190,7 +167,6 @@ def run_demo(
                 fig.tight_layout()
                 fig.savefig(out / f"primitive_probs_{view}.png", dpi=90)
                 plt.close(fig)
-        del arm_len
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.2), sharey=True)
     for ax, view in zip(axes, ("frontal", "45deg")):
