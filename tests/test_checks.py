@@ -1,8 +1,14 @@
 import pytest
 import torch
 
-from torchballet._checks import as_float_tensor, check_finite, check_shape
-from torchballet.errors import ParseError, ShapeError, TorchballetError, ValueRangeError
+from torchballet._checks import as_float_tensor, check_finite, check_sequences, check_shape
+from torchballet.errors import (
+    ConfigError,
+    ParseError,
+    ShapeError,
+    TorchballetError,
+    ValueRangeError,
+)
 
 
 def test_check_shape_accepts_leading_dims():
@@ -65,3 +71,28 @@ def test_as_float_tensor():
     assert as_float_tensor(t, "x") is t
     with pytest.raises(ShapeError):
         as_float_tensor([[1], [1, 2]], "x")
+
+
+def test_check_sequences_accepts_and_converts():
+    x64 = torch.zeros(5, 4, dtype=torch.float64)
+    out = check_sequences([x64, [[0.0] * 4] * 6], 3)
+    assert [o.shape for o in out] == [(5, 4), (6, 4)] and out[0].dtype == torch.float64
+    assert check_sequences(x64, 1, dtype=torch.float32)[0].dtype == torch.float32
+
+
+def test_check_sequences_exceptions():
+    good = torch.zeros(5, 4)
+    with pytest.raises(ConfigError, match="no sequences"):
+        check_sequences([], 1)
+    with pytest.raises(ShapeError, match="list of"):
+        check_sequences(3, 1)
+    with pytest.raises(ShapeError, match=r"sequences\[1\].*\(T, J\)"):
+        check_sequences([good, torch.zeros(5)], 1)
+    with pytest.raises(ShapeError, match="same J"):
+        check_sequences([good, torch.zeros(5, 3)], 1)
+    with pytest.raises(ValueRangeError, match="at least 6"):
+        check_sequences([good], 6)
+    bad = good.clone()
+    bad[3, 1] = float("inf")
+    with pytest.raises(ValueRangeError, match=r"sequences\[1\].*frame 3"):
+        check_sequences([good, bad], 1)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import torch
 
-from torchballet.errors import ShapeError, ValueRangeError
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 
-__all__ = ["check_shape", "check_finite", "as_float_tensor"]
+__all__ = ["check_shape", "check_finite", "check_sequences", "as_float_tensor"]
 
 
 def check_shape(x: torch.Tensor, shape: Sequence[int | str | None], name: str) -> None:
@@ -71,3 +71,59 @@ def as_float_tensor(x: object, name: str, dtype: torch.dtype = torch.float32) ->
         return torch.as_tensor(x, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise ShapeError(f"{name} must be array-like of numbers: {exc}") from exc
+
+
+def check_sequences(
+    sequences: object, min_frames: int, *, dtype: torch.dtype | None = None
+) -> list[torch.Tensor]:
+    """Check a list of joint-angle sequences :math:`(T, J)` (the learning input).
+
+    Args:
+        sequences: a list (or any iterable) of array-likes of shape :math:`(T, J)`,
+            all with the same ``J``; one 2-D tensor counts as one sequence.
+        min_frames: the fewest frames a sequence may have.
+        dtype: convert each sequence to this type; ``None`` keeps floating types
+            (others become float32).
+
+    Returns:
+        The sequences as tensors.
+
+    Raises:
+        ShapeError: not a collection of sequences, a sequence not 2-D, or
+            different ``J``.
+        ConfigError: no sequences.
+        ValueRangeError: a sequence shorter than ``min_frames`` or with a NaN or
+            infinite value (names the sequence and the frame).
+    """
+    if isinstance(sequences, torch.Tensor) and sequences.dim() == 2:
+        sequences = [sequences]
+    if isinstance(sequences, (str, bytes)) or not isinstance(sequences, Iterable):
+        raise ShapeError(
+            f"sequences must be a list of (T, J) arrays, got {type(sequences).__name__}"
+        )
+    items = list(sequences)
+    if not items:
+        raise ConfigError("no sequences given: need at least one (T, J) sequence")
+    out: list[torch.Tensor] = []
+    j0: int | None = None
+    for i, s in enumerate(items):
+        name = f"sequences[{i}]"
+        x = as_float_tensor(s, name)
+        if dtype is not None:
+            x = x.to(dtype)
+        if x.dim() != 2:
+            raise ShapeError(f"{name} must have shape (T, J), got {tuple(x.shape)}")
+        if j0 is None:
+            j0 = int(x.shape[1])
+        elif int(x.shape[1]) != j0:
+            raise ShapeError(
+                f"all sequences need the same J: sequences[0] has J={j0}, "
+                f"{name} has J={int(x.shape[1])}"
+            )
+        if x.shape[0] < min_frames:
+            raise ValueRangeError(
+                f"{name} has {int(x.shape[0])} frames; at least {min_frames} are needed"
+            )
+        check_finite(x, name, frame_dim=0)
+        out.append(x)
+    return out

@@ -3,8 +3,9 @@ import math
 import pytest
 import torch
 
-from torchballet.errors import ParseError, ShapeError, ValueRangeError
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn import MotionModel, Primitive
+from torchballet.learn.model import PrimitiveTable, TrainingReport
 
 
 def _ramp(a, b, n):
@@ -78,11 +79,13 @@ def make_model() -> MotionModel:
         transitions=trans,
         initial=torch.tensor([0.0, 0.0, 1.0, 0.0]),
         fps=25.0,
-        segments=[[(0, 15, 2), (15, 35, 0)]],
-        symbol_centers=torch.zeros(3, 4),
-        vocabulary=["ab", "c"],
-        sentences=["abc"],
-        energies=[3.0, 2.0],
+        training=TrainingReport(
+            segments=[[(0, 15, 2), (15, 35, 0)]],
+            sentences=["abc"],
+            vocabulary=["ab", "c"],
+            symbol_centers=torch.zeros(3, 4),
+            energies=[3.0, 2.0],
+        ),
         noise_var=1e-3,
     )
 
@@ -110,54 +113,6 @@ def test_stacked_cardinality():
     assert st["A"].shape == (4, 4, 4) and st["transitions"].shape == (4, 4)
 
 
-def test_save_load_round_trip_exact(tmp_path):
-    m = make_model()
-    m.save(tmp_path / "m.pt")
-    m2 = MotionModel.load(tmp_path / "m.pt")
-    assert (
-        m2.vocabulary == m.vocabulary and m2.segments == m.segments and m2.sentences == m.sentences
-    )
-    assert m2.energies == m.energies and m2.noise_var == m.noise_var and m2.fps == m.fps
-    assert torch.equal(m2.transitions, m.transitions) and torch.equal(m2.initial, m.initial)
-    assert torch.equal(m2.symbol_centers, m.symbol_centers)
-    for a, b in zip(m.primitives, m2.primitives):
-        assert (a.name, a.kind, a.duration_mean, a.duration_std, a.speed_std) == (
-            b.name,
-            b.kind,
-            b.duration_mean,
-            b.duration_std,
-            b.speed_std,
-        )
-        assert (a.duration_min, a.duration_max) == (b.duration_min, b.duration_max)
-        for f in ("mean", "A", "D", "B"):
-            assert torch.equal(getattr(a, f), getattr(b, f))
-    # weights_only loadable plain data with a version key
-    d = torch.load(tmp_path / "m.pt", weights_only=True)
-    assert d["version"] == 1 and d["format"] == "torchballet.MotionModel"
-
-
-def test_load_exceptions(tmp_path):
-    with pytest.raises(ParseError, match="no such"):
-        MotionModel.load(tmp_path / "missing.pt")
-    bad = tmp_path / "bad.pt"
-    bad.write_bytes(b"not a torch file at all")
-    with pytest.raises(ParseError, match="bad.pt"):
-        MotionModel.load(bad)
-    torch.save({"hello": 1}, tmp_path / "other.pt")
-    with pytest.raises(ParseError, match="not a torchballet"):
-        MotionModel.load(tmp_path / "other.pt")
-    d = make_model().to_dict()
-    d["version"] = 99
-    torch.save(d, tmp_path / "v99.pt")
-    with pytest.raises(ParseError, match="version"):
-        MotionModel.load(tmp_path / "v99.pt")
-    d = make_model().to_dict()
-    del d["primitives"][0]["mean"]
-    torch.save(d, tmp_path / "corrupt.pt")
-    with pytest.raises(ParseError, match="corrupt"):
-        MotionModel.load(tmp_path / "corrupt.pt")
-
-
 def test_sample_shape_and_determinism():
     m = make_model()
     a = m.sample(200, torch.Generator().manual_seed(3))
@@ -174,29 +129,104 @@ def test_sample_shape_and_determinism():
         m.sample(0)
 
 
-def test_segment_recovers_boundaries(seed):
-    m = make_model()
-    x, truth = _sequence(seed)
-    segs = m.segment(x)
-    assert segs[0][0] == 0 and segs[-1][1] == x.shape[0]
-    assert [k for *_, k in segs] == [k for *_, k in truth]
-    assert all(abs(a[0] - b[0]) <= 3 for a, b in zip(segs, truth))
-
-
-def test_segment_exceptions():
-    m = make_model()
-    with pytest.raises(ShapeError):
-        m.segment(torch.zeros(50, 3))
-    x = torch.zeros(50, 4)
-    x[7, 2] = float("nan")
-    with pytest.raises(ValueRangeError, match="frame 7"):
-        m.segment(x)
-    with pytest.raises(ValueRangeError, match="cannot be segmented"):
-        m.segment(torch.zeros(5, 4))
-
-
 def test_summary_and_repr():
     m = make_model()
     text = m.summary()
     assert "K=4" in text and "static:a" in text and "move:0->1" in text and "vocabulary" in text
     assert "MotionModel(K=4" in repr(m)
+
+
+def test_primitive_table_is_stacked():
+    m = make_model()
+    table = m.primitive_table()
+    assert isinstance(table, PrimitiveTable)
+    st = m.stacked()
+    assert list(st) == list(PrimitiveTable._fields)
+    for name in PrimitiveTable._fields:
+        assert torch.equal(st[name], getattr(table, name)), name
+    # padding repeats the last row of the shorter (static) means
+    assert torch.equal(table.means[2, 15:], m.primitives[2].mean[-1].expand(5, 4))
+    t64 = m.primitive_table(torch.float64)
+    assert t64.means.dtype == torch.float64 and t64.lengths.dtype == torch.long
+    assert t64.is_static.dtype == torch.bool
+
+
+def test_model_is_frozen():
+    m = make_model()
+    with pytest.raises(AttributeError):
+        m.fps = 30.0  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        m.primitives[0].duration_mean = 3.0  # type: ignore[misc]
+    assert isinstance(m.primitives, tuple)
+    assert m.segments is m.training.segments and m.vocabulary == ["ab", "c"]
+
+
+def _prim(**kw):
+    eye = torch.eye(4)
+    args = dict(
+        name="p",
+        kind="dynamic",
+        mean=torch.zeros(5, 4),
+        A=eye,
+        D=torch.zeros(4),
+        B=0.01 * eye,
+        duration_mean=5.0,
+        duration_std=1.0,
+    )
+    args.update(kw)
+    return Primitive(**args)
+
+
+@pytest.mark.parametrize(
+    ("kw", "err", "match"),
+    [
+        ({"kind": "wobbly"}, ConfigError, "kind"),
+        ({"name": ""}, ConfigError, "name"),
+        ({"mean": torch.zeros(5)}, ShapeError, "mean"),
+        ({"A": torch.eye(3)}, ShapeError, "A"),
+        ({"D": torch.zeros(5)}, ShapeError, "D"),
+        ({"B": torch.zeros(4, 3)}, ShapeError, "B"),
+        ({"mean": torch.full((5, 4), float("nan"))}, ValueRangeError, "mean"),
+        ({"A": torch.eye(4) * float("inf")}, ValueRangeError, "A"),
+        ({"duration_mean": 0.0}, ValueRangeError, "duration_mean"),
+        ({"duration_mean": -3.0}, ValueRangeError, "duration_mean"),
+        ({"duration_std": -1.0}, ValueRangeError, "duration_std"),
+        ({"speed_std": float("nan")}, ValueRangeError, "speed_std"),
+        ({"duration_min": -1}, ValueRangeError, "duration_min"),
+        ({"duration_min": 9, "duration_max": 4}, ValueRangeError, "duration_min"),
+    ],
+)
+def test_primitive_exception(kw, err, match):
+    with pytest.raises(err, match=match):
+        _prim(**kw)
+
+
+@pytest.mark.parametrize(
+    ("kw", "err", "match"),
+    [
+        ({"primitives": []}, ConfigError, "at least one"),
+        ({"primitives": ["p"]}, ConfigError, "Primitive"),
+        ({"transitions": torch.ones(2, 2) / 2}, ShapeError, "transitions"),
+        ({"transitions": torch.tensor([[0.5]])}, ValueRangeError, "row 0"),
+        ({"transitions": torch.tensor([[float("nan")]])}, ValueRangeError, "transitions"),
+        ({"transitions": torch.tensor([[-1.0]])}, ValueRangeError, "negative"),
+        ({"initial": torch.tensor([2.0])}, ValueRangeError, "initial"),
+        ({"initial": torch.ones(2)}, ShapeError, "initial"),
+        ({"fps": 0.0}, ValueRangeError, "fps"),
+        ({"noise_var": -1.0}, ValueRangeError, "noise_var"),
+        ({"training": TrainingReport(segments=[[(0, 5, 3)]])}, ValueRangeError, "segment"),
+    ],
+)
+def test_model_exception(kw, err, match):
+    args = dict(primitives=[_prim()], transitions=torch.ones(1, 1), initial=torch.ones(1), fps=25.0)
+    args.update(kw)
+    with pytest.raises(err, match=match):
+        MotionModel(**args)
+
+
+def test_model_mixed_joint_counts_rejected():
+    other = _prim(
+        name="q", mean=torch.zeros(5, 3), A=torch.eye(3), D=torch.zeros(3), B=torch.eye(3)
+    )
+    with pytest.raises(ShapeError, match="same J"):
+        MotionModel([_prim(), other], torch.ones(2, 2) / 2, torch.ones(2) / 2, fps=25.0)

@@ -193,10 +193,9 @@ def test_mixture_bad_input() -> None:
         MixtureConfig(pull=2.0)
     with pytest.raises(ConfigError, match="min_speed"):
         MixtureConfig(min_speed=0.0)
-    m = ramp_model()
-    m.transitions = -m.transitions
-    with pytest.raises(ConfigError, match="negative"):
-        MixtureDynamics(m)
+    # A MotionModel is frozen and validated: negative transitions never reach the mixture.
+    with pytest.raises(ValueRangeError, match="negative"):
+        ramp_model([[-1.0, 0, 0, 0], [1.0, 0, 0, 0], [1.0, 0, 0, 0], [0, 0, 0, 1.0]])
 
 
 def test_zero_transition_row_restarts_from_initial() -> None:

@@ -2,7 +2,7 @@
 
 from torchballet.learn.estimator import FitConfig, MotionModelEstimator, fit, fit_clips
 from torchballet.learn.merge import MergeResult, mdl_alpha, merge_deltas, merge_primitives
-from torchballet.learn.model import MotionModel, Primitive
+from torchballet.learn.model import MotionModel, Primitive, PrimitiveTable, TrainingReport
 from torchballet.learn.quantize import SYMBOLS, FCMResult, Symbolization, fuzzy_cmeans, symbolize
 from torchballet.learn.vocabulary import (
     Vocabulary,
@@ -16,6 +16,8 @@ __all__ = [
     "MotionModel",
     "MotionModelEstimator",
     "Primitive",
+    "PrimitiveTable",
+    "TrainingReport",
     "fit",
     "fit_clips",
     "mdl_vocabulary",

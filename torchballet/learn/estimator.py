@@ -3,7 +3,7 @@
 The pipeline of the paper's Section 3: fuzzy C-means pose symbols
 (:func:`~torchballet.learn.quantize.symbolize`), the MDL vocabulary
 (:func:`~torchballet.learn.vocabulary.mdl_vocabulary`), word instances and static
-primitives (:func:`~torchballet.learn.refine.initial_segments`), segmental K-means
+primitives (:func:`~torchballet.learn.instances.initial_segments`), segmental K-means
 (:func:`~torchballet.learn.refine.refine_segments`), then per-primitive dynamics,
 transitions and durations (:mod:`torchballet.learn.dynamics`).
 """
@@ -19,21 +19,21 @@ import numpy as np
 import torch
 from sklearn.base import BaseEstimator
 
-from torchballet._checks import as_float_tensor
+from torchballet._checks import check_sequences
 from torchballet.data.clip import MotionClip
-from torchballet.errors import ConfigError, NotFittedError, ShapeError, ValueRangeError
+from torchballet.errors import ConfigError, NotFittedError
 from torchballet.learn.dynamics import (
     duration_stats,
     fit_linear_dynamics,
     fit_static_dynamics,
     transition_matrix,
 )
+from torchballet.learn.instances import initial_segments
 from torchballet.learn.merge import mdl_alpha, merge_primitives
-from torchballet.learn.model import MotionModel, Primitive
+from torchballet.learn.model import MotionModel, Primitive, TrainingReport, pad_means
 from torchballet.learn.quantize import symbolize
 from torchballet.learn.refine import (
     RefineResult,
-    initial_segments,
     refine_segments,
     resample_segments,
     warped_residuals,
@@ -67,10 +67,10 @@ class FitConfig:
         static_min_s: a run at a word boundary longer than this (seconds) becomes a
             static primitive (paper: 0.5 s).
         trim_static: trim each static instance to its held core before refining
-            (see :func:`~torchballet.learn.refine.initial_segments`).
+            (see :func:`~torchballet.learn.instances.initial_segments`).
         group_moves: merge the word instances between two held poses into one move
             primitive named by the poses it connects (see
-            :func:`~torchballet.learn.refine.initial_segments`); ``False`` keeps
+            :func:`~torchballet.learn.instances.initial_segments`); ``False`` keeps
             every MDL word as its own primitive (the paper's setting, which needs a
             vocabulary whose words are whole moves).
         hold_speed: a symbol run whose smoothed speed drops below this fraction of
@@ -124,44 +124,6 @@ class FitConfig:
     merge_alpha: float | None = None
 
 
-def _check_sequences(sequences: Any, min_frames: int) -> list[torch.Tensor]:
-    if isinstance(sequences, torch.Tensor) and sequences.dim() == 2:
-        sequences = [sequences]
-    try:
-        items = list(sequences)
-    except TypeError as exc:
-        raise ShapeError(
-            f"sequences must be a list of (T, J) arrays, got {type(sequences).__name__}"
-        ) from exc
-    if not items:
-        raise ConfigError("no sequences given: fit needs at least one (T, J) sequence")
-    out: list[torch.Tensor] = []
-    j0: int | None = None
-    for i, x in enumerate(items):
-        t = as_float_tensor(x, f"sequences[{i}]").to(torch.float32)
-        if t.dim() != 2:
-            raise ShapeError(f"sequences[{i}] must have shape (T, J), got {tuple(t.shape)}")
-        if j0 is None:
-            j0 = int(t.shape[1])
-        elif int(t.shape[1]) != j0:
-            raise ShapeError(
-                f"all sequences need the same J: sequences[0] has J={j0}, "
-                f"sequences[{i}] has J={int(t.shape[1])}"
-            )
-        bad = ~torch.isfinite(t)
-        if bool(bad.any()):
-            frame, joint = torch.nonzero(bad)[0].tolist()
-            raise ValueRangeError(
-                f"sequences[{i}] has a NaN or infinite value at frame {frame}, joint {joint}"
-            )
-        if t.shape[0] < min_frames:
-            raise ValueRangeError(
-                f"sequences[{i}] has {int(t.shape[0])} frames; at least {min_frames} are needed"
-            )
-        out.append(t)
-    return out
-
-
 def fit(
     sequences: Sequence[Any],
     fps: float = 25.0,
@@ -182,7 +144,7 @@ def fit(
         **options: any :class:`FitConfig` field, e.g. ``n_symbols=12``.
 
     Returns:
-        The fitted model; ``model.segments`` holds the training segmentation.
+        The fitted model; ``model.training.segments`` holds the training segmentation.
 
     Raises:
         ConfigError: no sequences, an unknown option or an invalid value.
@@ -204,7 +166,9 @@ def fit(
     cfg = dataclasses.replace(cfg, **options)
     if not fps > 0:
         raise ConfigError(f"fps must be positive, got {fps}")
-    seqs = _check_sequences(sequences, min_frames=max(2 * cfg.min_dwell, 2 * cfg.min_length, 4))
+    seqs = check_sequences(
+        sequences, max(2 * cfg.min_dwell, 2 * cfg.min_length, 4), dtype=torch.float32
+    )
     gen = generator if generator is not None else torch.Generator().manual_seed(cfg.seed)
 
     # Section 3.1-3.2: symbols and the MDL vocabulary.
@@ -286,9 +250,7 @@ def fit(
     trans, init_p = transition_matrix(
         [[k for _, _, k in segs] for segs in ref.segments], k_n, smoothing=cfg.smoothing
     )
-    means_pad = torch.stack(
-        [torch.cat([m, m[-1:].expand(int(ml.max()) - m.shape[0], -1)]) for m in ref.means]
-    ).to(torch.float64)
+    means_pad = pad_means(ref.means, torch.float64)
     res = warped_residuals(data, starts, durs, labels, means_pad, ml)
     noise_var = max(float(res.sum()) / (data.shape[0] * data.shape[1]), 1e-6)
     return MotionModel(
@@ -296,11 +258,13 @@ def fit(
         transitions=trans.to(torch.float32),
         initial=init_p.to(torch.float32),
         fps=float(fps),
-        segments=ref.segments,
-        symbol_centers=sym.centers.to(torch.float32),
-        vocabulary=list(voc.words),
-        sentences=list(sym.sentences),
-        energies=list(ref.energies),
+        training=TrainingReport(
+            segments=ref.segments,
+            sentences=list(sym.sentences),
+            vocabulary=list(voc.words),
+            symbol_centers=sym.centers.to(torch.float32),
+            energies=list(ref.energies),
+        ),
         noise_var=noise_var,
         segment_penalty=cfg.beta / (2 * noise_var),
     )
@@ -364,7 +328,7 @@ def fit_clips(clips: Sequence[MotionClip], **options: Any) -> MotionModel:
             :class:`FitConfig` fields).
 
     Returns:
-        The fitted model; ``model.segments[2 * i + a]`` is clip ``i``, arm ``a``.
+        The fitted model; ``model.training.segments[2 * i + a]`` is clip ``i``, arm ``a``.
 
     Raises:
         ConfigError: when no clips are given.
@@ -474,7 +438,7 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
         """
         if not hasattr(self, "model_"):
             raise NotFittedError("MotionModelEstimator is not fitted: call fit(X) first")
-        seqs = _check_sequences(X, min_frames=1)
+        seqs = check_sequences(X, 1, dtype=torch.float32)
         return [self.model_.segment(x) for x in seqs]
 
 

@@ -1,30 +1,85 @@
 """MotionModel: the learned primitives, their dynamics and transitions, as tensors.
 
 This is the contract between :mod:`torchballet.learn` (which builds it) and
-:mod:`torchballet.track` (which only reads its tensors).
+:mod:`torchballet.track` (which reads only :meth:`MotionModel.primitive_table`).
+A model is frozen and validated when it is made: every tensor has its shape and
+is finite, transition rows and the initial distribution sum to one, kinds are
+known and durations positive.  What training found on the way (segments,
+sentences, vocabulary, energies) is kept apart in a :class:`TrainingReport`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
-import numpy as np
 import torch
 
 from torchballet._checks import as_float_tensor, check_finite, check_shape
-from torchballet.errors import ParseError, ValueRangeError
+from torchballet._warp import time_warp
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.learn.segment import segment_sequence
 
-__all__ = ["Primitive", "MotionModel", "FORMAT_VERSION"]
+__all__ = [
+    "Primitive",
+    "PrimitiveTable",
+    "TrainingReport",
+    "MotionModel",
+    "FORMAT_VERSION",
+    "pad_means",
+]
 
 #: Version of the file written by :meth:`MotionModel.save`.
 FORMAT_VERSION = 1
-_FORMAT = "torchballet.MotionModel"
+KINDS = ("static", "dynamic")
+# Tolerance of "sums to one" (float32 rows of a few dozen entries).
+_STOCHASTIC_ATOL = 1e-4
 
 
-@dataclass
+def _tensor(x: object, name: str, shape: Sequence[int | str]) -> torch.Tensor:
+    t = as_float_tensor(x, name)
+    check_shape(t, shape, name)
+    check_finite(t, name)
+    return t
+
+
+def _number(x: object, name: str, *, positive: bool = False) -> float:
+    """A finite real number (``> 0`` when ``positive``, else ``>= 0``)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ValueRangeError(f"{name} must be a number, got {type(x).__name__}")
+    v = float(x)
+    if not math.isfinite(v) or v < 0 or (positive and v == 0):
+        want = "> 0" if positive else ">= 0"
+        raise ValueRangeError(f"{name} must be finite and {want}, got {v}")
+    return v
+
+
+def _distribution(p: torch.Tensor, name: str, *, zero_rows: bool = False) -> None:
+    """Non-negative entries that sum to one along the last dimension.
+
+    With ``zero_rows`` a row may also be all zeros (no successor was seen).
+    """
+    if bool((p < 0).any()):
+        raise ValueRangeError(f"{name} has a negative entry")
+    sums = p.to(torch.float64).sum(-1).reshape(-1)
+    off = (sums - 1).abs() > _STOCHASTIC_ATOL
+    if zero_rows:
+        off &= sums != 0
+    bad = torch.nonzero(off).flatten()
+    if bad.numel():
+        i = int(bad[0])
+        where = (
+            f" (row {i} sums to {float(sums[i]):.6g})"
+            if p.dim() > 1
+            else f" (sums to {float(sums[0]):.6g})"
+        )
+        raise ValueRangeError(f"{name} must sum to 1 along its last dimension{where}")
+
+
+@dataclass(frozen=True, eq=False)
 class Primitive:
     """One motion primitive (a word of the vocabulary, or a static pose).
 
@@ -36,10 +91,17 @@ class Primitive:
             for one step of the length-normalised trajectory.
         D: dynamics offset, shape :math:`(J,)`.
         B: noise factor (Cholesky of the residual covariance), shape :math:`(J, J)`.
-        duration_mean: mean duration of an instance in frames.
-        duration_std: standard deviation of the duration in frames.
+        duration_mean: mean duration of an instance in frames (``> 0``).
+        duration_std: standard deviation of the duration in frames (``>= 0``).
         speed_std: standard deviation of the speed factor ``L / duration`` across
-            instances (relative to 1).
+            instances (relative to 1, ``>= 0``).
+        duration_min: shortest duration allowed when segmenting (frames, ``0``: derived).
+        duration_max: longest duration allowed when segmenting (frames, ``0``: derived).
+
+    Raises:
+        ConfigError: an empty name or an unknown kind.
+        ShapeError: tensors of inconsistent shapes.
+        ValueRangeError: NaN/inf, a non-positive duration or a negative spread.
     """
 
     name: str
@@ -54,6 +116,39 @@ class Primitive:
     duration_min: int = 0
     duration_max: int = 0
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"primitive name must be a non-empty str, got {self.name!r}")
+        where = f"primitive {self.name!r}"
+        if self.kind not in KINDS:
+            raise ConfigError(f"{where}: kind must be one of {list(KINDS)}, got {self.kind!r}")
+        mean = _tensor(self.mean, f"{where}: mean", ("L", "J"))
+        length, j = mean.shape
+        if length < 1 or j < 1:
+            raise ShapeError(
+                f"{where}: mean must have shape (L, J) with L, J >= 1, got {(length, j)}"
+            )
+        set_ = object.__setattr__
+        set_(self, "mean", mean)
+        set_(self, "A", _tensor(self.A, f"{where}: A", (j, j)))
+        set_(self, "D", _tensor(self.D, f"{where}: D", (j,)))
+        set_(self, "B", _tensor(self.B, f"{where}: B", (j, j)))
+        set_(
+            self,
+            "duration_mean",
+            _number(self.duration_mean, f"{where}: duration_mean", positive=True),
+        )
+        set_(self, "duration_std", _number(self.duration_std, f"{where}: duration_std"))
+        set_(self, "speed_std", _number(self.speed_std, f"{where}: speed_std"))
+        for key in ("duration_min", "duration_max"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueRangeError(f"{where}: {key} must be an int >= 0, got {v!r}")
+        if self.duration_min and self.duration_max and self.duration_min > self.duration_max:
+            raise ValueRangeError(
+                f"{where}: duration_min {self.duration_min} > duration_max {self.duration_max}"
+            )
+
     def duration_bounds(self) -> tuple[int, int]:
         """Shortest and longest duration (frames) allowed when segmenting new data.
 
@@ -66,37 +161,147 @@ class Primitive:
         return lo, max(lo, hi)
 
 
-@dataclass
-class MotionModel:
-    """The learned motion model.
+class PrimitiveTable(NamedTuple):
+    """All primitives stacked for vectorised use: what the tracker reads of a model.
 
     Attributes:
-        primitives: the ``K`` primitives.
-        transitions: row-stochastic matrix of shape :math:`(K, K)`;
-            ``transitions[i, j]`` is the probability that ``j`` follows ``i``.
-        initial: probability of each primitive starting a sequence, shape :math:`(K,)`.
-        fps: frame rate of the training data.
+        means: mean trajectories :math:`(K, L, J)`, ``L`` the longest, padded by
+            repeating each one's last row.
+        lengths: valid length of each mean, long :math:`(K,)`.
+        A: dynamics matrices :math:`(K, J, J)`.
+        D: dynamics offsets :math:`(K, J)`.
+        B: noise factors :math:`(K, J, J)`.
+        is_static: held poses, bool :math:`(K,)`.
+        duration_mean: mean durations in frames :math:`(K,)`.
+        duration_std: duration standard deviations in frames :math:`(K,)`.
+        speed_std: speed-factor standard deviations :math:`(K,)`.
+        transitions: row-stochastic :math:`(K, K)`.
+        initial: start probabilities :math:`(K,)`.
+    """
+
+    means: torch.Tensor
+    lengths: torch.Tensor
+    A: torch.Tensor
+    D: torch.Tensor
+    B: torch.Tensor
+    is_static: torch.Tensor
+    duration_mean: torch.Tensor
+    duration_std: torch.Tensor
+    speed_std: torch.Tensor
+    transitions: torch.Tensor
+    initial: torch.Tensor
+
+
+@dataclass(frozen=True, eq=False)
+class TrainingReport:
+    """What training found on the way; not needed to track or sample.
+
+    Attributes:
         segments: per training sequence a list of ``(start, end, k)`` (end exclusive).
-        symbol_centers: pose-symbol centres from quantisation, shape :math:`(C, J)`.
-        vocabulary: the MDL words (symbol strings).
         sentences: the symbol sentence of each training sequence.
+        vocabulary: the MDL words (symbol strings).
+        symbol_centers: pose-symbol centres from quantisation, shape :math:`(C, J)`.
         energies: the refinement energy ``E`` (eq. 1) per segmental K-means iteration.
+    """
+
+    segments: list[list[tuple[int, int, int]]] = field(default_factory=list)
+    sentences: list[str] = field(default_factory=list)
+    vocabulary: list[str] = field(default_factory=list)
+    symbol_centers: torch.Tensor | None = None
+    energies: list[float] = field(default_factory=list)
+
+
+def pad_means(means: Sequence[torch.Tensor], dtype: torch.dtype | None = None) -> torch.Tensor:
+    """Stack mean trajectories :math:`(L_k, J)` into :math:`(K, L, J)`, repeating last rows.
+
+    Args:
+        means: the ``K`` mean trajectories.
+        dtype: the result's floating type; ``None`` keeps the means' type.
+
+    Returns:
+        Shape :math:`(K, L, J)` with ``L`` the longest ``L_k``.
+
+    Example:
+        >>> pad_means([torch.zeros(2, 4), torch.ones(3, 4)]).shape
+        torch.Size([2, 3, 4])
+    """
+    lmax = max(int(m.shape[0]) for m in means)
+    out = []
+    for m in means:
+        m = m if dtype is None else m.to(dtype)
+        out.append(torch.cat([m, m[-1:].expand(lmax - m.shape[0], -1)], dim=0))
+    return torch.stack(out)
+
+
+@dataclass(frozen=True, eq=False)
+class MotionModel:
+    """The learned motion model (frozen; validated when made).
+
+    Attributes:
+        primitives: the ``K >= 1`` primitives (a tuple), all with the same ``J``.
+        transitions: row-stochastic matrix of shape :math:`(K, K)`;
+            ``transitions[i, j]`` is the probability that ``j`` follows ``i``.  A
+            row of zeros says that no successor of ``i`` was seen (the tracker then
+            restarts from ``initial``); :func:`~torchballet.learn.fit` never makes one.
+        initial: probability of each primitive starting a sequence, shape :math:`(K,)`.
+        fps: frame rate of the training data (``> 0``).
+        training: what training found (segments, sentences, vocabulary, energies).
         noise_var: per-angle variance of the training residuals to the mean
             trajectories (radians^2), the scale of :meth:`segment`'s data term.
         segment_penalty: cost added per segment in :meth:`segment` (nats).
+
+    Raises:
+        ConfigError: no primitives, or an element that is not a :class:`Primitive`.
+        ShapeError: primitives of different ``J``, or transitions/initial not
+            :math:`(K, K)` / :math:`(K,)`.
+        ValueRangeError: NaN/inf, negative probabilities, rows that do not sum
+            to 1, or a non-positive ``fps`` / ``noise_var``.
     """
 
-    primitives: list[Primitive]
+    primitives: Sequence[Primitive]
     transitions: torch.Tensor
     initial: torch.Tensor
     fps: float
-    segments: list[list[tuple[int, int, int]]] = field(default_factory=list)
-    symbol_centers: torch.Tensor | None = None
-    vocabulary: list[str] = field(default_factory=list)
-    sentences: list[str] = field(default_factory=list)
-    energies: list[float] = field(default_factory=list)
+    training: TrainingReport = field(default_factory=TrainingReport)
     noise_var: float = 0.01
     segment_penalty: float = 0.0
+
+    def __post_init__(self) -> None:
+        prims = tuple(self.primitives)
+        if not prims:
+            raise ConfigError("a MotionModel needs at least one primitive")
+        for i, p in enumerate(prims):
+            if not isinstance(p, Primitive):
+                raise ConfigError(f"primitives[{i}] must be a Primitive, got {type(p).__name__}")
+        j = int(prims[0].mean.shape[1])
+        for i, p in enumerate(prims):
+            if int(p.mean.shape[1]) != j:
+                raise ShapeError(
+                    f"all primitives need the same J: primitives[0] has J={j}, "
+                    f"primitives[{i}] ({p.name!r}) has J={int(p.mean.shape[1])}"
+                )
+        k = len(prims)
+        trans = _tensor(self.transitions, "transitions", (k, k))
+        initial = _tensor(self.initial, "initial", (k,))
+        _distribution(trans, "transitions", zero_rows=True)
+        _distribution(initial, "initial")
+        if not isinstance(self.training, TrainingReport):
+            raise ConfigError(
+                f"training must be a TrainingReport, got {type(self.training).__name__}"
+            )
+        for i, segs in enumerate(self.training.segments):
+            for s, e, kk in segs:
+                if not (0 <= s < e and 0 <= kk < k):
+                    raise ValueRangeError(
+                        f"training.segments[{i}] has an invalid segment {(s, e, kk)} for K={k}"
+                    )
+        set_ = object.__setattr__
+        set_(self, "primitives", prims)
+        set_(self, "transitions", trans)
+        set_(self, "initial", initial)
+        set_(self, "fps", _number(self.fps, "fps", positive=True))
+        set_(self, "noise_var", _number(self.noise_var, "noise_var", positive=True))
+        set_(self, "segment_penalty", _number(self.segment_penalty, "segment_penalty"))
 
     @property
     def n_primitives(self) -> int:
@@ -108,35 +313,60 @@ class MotionModel:
         """Joint angles per arm ``J``."""
         return int(self.primitives[0].mean.shape[-1])
 
-    def stacked(self, dtype: torch.dtype = torch.float32) -> dict[str, torch.Tensor]:
+    # Training diagnostics under their old names, until every caller reads
+    # ``model.training`` (commands/learn.py, scripts/eval_learn.py).
+    @property
+    def segments(self) -> list[list[tuple[int, int, int]]]:
+        """``training.segments``."""
+        return self.training.segments
+
+    @property
+    def sentences(self) -> list[str]:
+        """``training.sentences``."""
+        return self.training.sentences
+
+    @property
+    def vocabulary(self) -> list[str]:
+        """``training.vocabulary``."""
+        return self.training.vocabulary
+
+    @property
+    def symbol_centers(self) -> torch.Tensor | None:
+        """``training.symbol_centers``."""
+        return self.training.symbol_centers
+
+    @property
+    def energies(self) -> list[float]:
+        """``training.energies``."""
+        return self.training.energies
+
+    def primitive_table(self, dtype: torch.dtype = torch.float32) -> PrimitiveTable:
         """All primitives stacked for vectorised use by the tracker.
 
+        Args:
+            dtype: floating type of the float fields.
+
         Returns:
-            ``means`` :math:`(K, L_{max}, J)` padded by repeating the last row,
-            ``lengths`` :math:`(K,)` long, ``A`` :math:`(K, J, J)`, ``D`` :math:`(K, J)`,
-            ``B`` :math:`(K, J, J)`, ``is_static`` :math:`(K,)` bool,
-            ``duration_mean`` / ``duration_std`` / ``speed_std`` :math:`(K,)`,
-            ``transitions`` :math:`(K, K)`, ``initial`` :math:`(K,)`.
+            The :class:`PrimitiveTable`.
         """
-        lmax = max(int(p.mean.shape[0]) for p in self.primitives)
-        means = []
-        for p in self.primitives:
-            m = p.mean.to(dtype)
-            pad = m[-1:].expand(lmax - m.shape[0], -1)
-            means.append(torch.cat([m, pad], dim=0))
-        return {
-            "means": torch.stack(means),
-            "lengths": torch.tensor([int(p.mean.shape[0]) for p in self.primitives]),
-            "A": torch.stack([p.A.to(dtype) for p in self.primitives]),
-            "D": torch.stack([p.D.to(dtype) for p in self.primitives]),
-            "B": torch.stack([p.B.to(dtype) for p in self.primitives]),
-            "is_static": torch.tensor([p.kind == "static" for p in self.primitives]),
-            "duration_mean": torch.tensor([p.duration_mean for p in self.primitives], dtype=dtype),
-            "duration_std": torch.tensor([p.duration_std for p in self.primitives], dtype=dtype),
-            "speed_std": torch.tensor([p.speed_std for p in self.primitives], dtype=dtype),
-            "transitions": self.transitions.to(dtype),
-            "initial": self.initial.to(dtype),
-        }
+        prims = self.primitives
+        return PrimitiveTable(
+            means=pad_means([p.mean for p in prims], dtype),
+            lengths=torch.tensor([int(p.mean.shape[0]) for p in prims]),
+            A=torch.stack([p.A.to(dtype) for p in prims]),
+            D=torch.stack([p.D.to(dtype) for p in prims]),
+            B=torch.stack([p.B.to(dtype) for p in prims]),
+            is_static=torch.tensor([p.kind == "static" for p in prims]),
+            duration_mean=torch.tensor([p.duration_mean for p in prims], dtype=dtype),
+            duration_std=torch.tensor([p.duration_std for p in prims], dtype=dtype),
+            speed_std=torch.tensor([p.speed_std for p in prims], dtype=dtype),
+            transitions=self.transitions.to(dtype),
+            initial=self.initial.to(dtype),
+        )
+
+    def stacked(self, dtype: torch.dtype = torch.float32) -> dict[str, torch.Tensor]:
+        """:meth:`primitive_table` as a dict keyed by field name (kept for old callers)."""
+        return dict(self.primitive_table(dtype)._asdict())
 
     # ------------------------------------------------------------------ text
     def __repr__(self) -> str:
@@ -164,27 +394,21 @@ class MotionModel:
                 f"{k:>3} {p.name[:16]:<16} {p.kind:<8} {int(p.mean.shape[0]):>4} "
                 f"{p.duration_mean:>7.1f} {p.duration_std:>6.1f} {p.speed_std:>8.3f}  {nxt}"
             )
-        if self.energies:
+        energies = self.energies
+        if energies:
             lines.append(
-                f"refinement energy: {self.energies[0]:.3f} -> {self.energies[-1]:.3f} "
-                f"in {len(self.energies) - 1} accepted iterations"
+                f"refinement energy: {energies[0]:.3f} -> {energies[-1]:.3f} "
+                f"in {len(energies) - 1} accepted iterations"
             )
         return "\n".join(lines)
 
     # ------------------------------------------------------------- segment
     def segment(self, sequence: Any, *, max_durations: int = 24) -> list[tuple[int, int, int]]:
-        """Label new data with primitives by a semi-Markov Viterbi search.
-
-        Minimises, over segmentations into primitives with durations inside
-        :meth:`Primitive.duration_bounds`, the sum of each segment's squared residual
-        to its primitive's time-warped mean trajectory divided by ``2 * noise_var``,
-        plus ``segment_penalty`` per segment, minus the log initial and transition
-        probabilities.
+        """Label new data with primitives (:func:`~torchballet.learn.segment.segment_sequence`).
 
         Args:
             sequence: joint angles of one arm, array-like of shape :math:`(T, J)`.
-            max_durations: at most this many candidate durations per primitive
-                (spread evenly over its bounds).
+            max_durations: at most this many candidate durations per primitive.
 
         Returns:
             ``(start, end, k)`` segments covering ``[0, T)``, ``end`` exclusive.
@@ -193,81 +417,16 @@ class MotionModel:
             ShapeError: when ``sequence`` is not ``(T, J)`` with the model's ``J``.
             ValueRangeError: on NaN/inf, or when ``T`` is shorter than every primitive.
         """
-        x = as_float_tensor(sequence, "sequence").to(torch.float64)
-        check_shape(x, ("T", self.n_joints), "sequence")
-        check_finite(x, "sequence", frame_dim=0)
-        t_len = int(x.shape[0])
-        k_n = self.n_primitives
-        durs, templates = [], []
-        for p in self.primitives:
-            lo, hi = p.duration_bounds()
-            d = torch.unique(torch.linspace(lo, hi, max_durations).round().long())
-            durs.append(d)
-            m = p.mean.to(torch.float64)
-            for di in d.tolist():
-                templates.append(_warp(m, di))
-        nd = max(int(d.numel()) for d in durs)
-        dur = torch.zeros(k_n, nd, dtype=torch.long)
-        dvalid = torch.zeros(k_n, nd, dtype=torch.bool)
-        for k, d in enumerate(durs):
-            dur[k, : d.numel()] = d
-            dvalid[k, : d.numel()] = True
-        dmax = int(dur.max())
-        # residual of every template at every start: ||x||^2 - 2 <x, m> + ||m||^2
-        bank = torch.zeros(len(templates), self.n_joints, dmax, dtype=torch.float64)
-        m2 = torch.zeros(len(templates), dtype=torch.float64)
-        for q, tpl in enumerate(templates):  # one template per (primitive, duration)
-            bank[q, :, : tpl.shape[0]] = tpl.T
-            m2[q] = tpl.square().sum()
-        xp = torch.cat([x, torch.zeros(dmax, self.n_joints, dtype=torch.float64)]).T.unsqueeze(0)
-        cross = torch.nn.functional.conv1d(xp, bank)[0, :, :t_len]  # (Q, T) starts 0..T-1
-        c2 = torch.cat([torch.zeros(1, dtype=torch.float64), x.square().sum(1).cumsum(0)])
-        flat_d = dur[dvalid]  # (Q,) in template order
-        s_idx = torch.arange(t_len)
-        e_idx = (s_idx.view(1, -1) + flat_d.view(-1, 1)).clamp(max=t_len)
-        x2 = c2[e_idx] - c2[s_idx].view(1, -1)
-        res = (x2 - 2 * cross + m2.view(-1, 1)).clamp(min=0)
-        res = torch.where(s_idx.view(1, -1) + flat_d.view(-1, 1) <= t_len, res, torch.inf)
-        cost_q = res / (2 * self.noise_var) + self.segment_penalty
-        cost = torch.full((k_n, nd, t_len), float("inf"), dtype=torch.float64)
-        cost[dvalid] = cost_q
-        with np.errstate(divide="ignore"):
-            log_t = np.log(self.transitions.to(torch.float64).numpy())
-            log_0 = np.log(self.initial.to(torch.float64).numpy())
-        cost_np, dur_np, dval_np = cost.numpy(), dur.numpy(), dvalid.numpy()
-        inf = np.inf
-        delta = np.full((t_len + 1, k_n), inf)
-        arg_d = np.zeros((t_len + 1, k_n), dtype=np.int64)
-        best_in = np.full((t_len + 1, k_n), inf)
-        arg_prev = np.full((t_len + 1, k_n), -1, dtype=np.int64)
-        best_in[0] = -log_0
-        kk = np.arange(k_n)[:, None]
-        for e in range(1, t_len + 1):  # Viterbi over frames
-            s = e - dur_np
-            ok = dval_np & (s >= 0)
-            sc = np.where(ok, s, 0)
-            cand = np.where(ok, best_in[sc, kk] + cost_np[kk, np.arange(nd)[None, :], sc], inf)
-            arg_d[e] = cand.argmin(1)
-            delta[e] = cand[np.arange(k_n), arg_d[e]]
-            if e < t_len:
-                tot = delta[e][:, None] - log_t  # (K_prev, K)
-                arg_prev[e] = tot.argmin(0)
-                best_in[e] = tot[arg_prev[e], np.arange(k_n)]
-        if not np.isfinite(delta[t_len]).any():
-            shortest = min(int(d.min()) for d in durs)
-            raise ValueRangeError(
-                f"sequence of {t_len} frames cannot be segmented: the shortest primitive lasts "
-                f"{shortest} frames"
-            )
-        out: list[tuple[int, int, int]] = []
-        e, k = t_len, int(delta[t_len].argmin())
-        while e > 0:
-            s0 = e - int(dur_np[k, arg_d[e, k]])
-            out.append((s0, e, k))
-            k_prev = int(arg_prev[s0, k]) if s0 > 0 else -1
-            e, k = s0, k_prev
-        out.reverse()
-        return out
+        return segment_sequence(
+            sequence,
+            [p.mean for p in self.primitives],
+            [p.duration_bounds() for p in self.primitives],
+            self.transitions,
+            self.initial,
+            noise_var=self.noise_var,
+            segment_penalty=self.segment_penalty,
+            max_durations=max_durations,
+        )
 
     # -------------------------------------------------------------- sample
     def sample(
@@ -311,7 +470,7 @@ class MotionModel:
                 speed = min(2.0, max(0.5, 1.0 + p.speed_std * z))
                 d = round(p.mean.shape[0] / speed)
             d = int(min(max(d, lo), hi))
-            traj = _warp(p.mean.to(torch.float64), d)
+            traj = time_warp(p.mean.to(torch.float64), d)
             if last is not None:
                 fade = torch.linspace(1.0, 0.0, d, dtype=torch.float64).unsqueeze(1)
                 traj = traj + (last - traj[0]) * fade
@@ -329,94 +488,21 @@ class MotionModel:
     # ----------------------------------------------------------- save/load
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of tensors, numbers, strings and lists (``weights_only``-loadable)."""
-        return {
-            "format": _FORMAT,
-            "version": FORMAT_VERSION,
-            "fps": float(self.fps),
-            "primitives": [
-                {
-                    "name": p.name,
-                    "kind": p.kind,
-                    "mean": p.mean.detach().clone(),
-                    "A": p.A.detach().clone(),
-                    "D": p.D.detach().clone(),
-                    "B": p.B.detach().clone(),
-                    "duration_mean": float(p.duration_mean),
-                    "duration_std": float(p.duration_std),
-                    "speed_std": float(p.speed_std),
-                    "duration_min": int(p.duration_min),
-                    "duration_max": int(p.duration_max),
-                }
-                for p in self.primitives
-            ],
-            "transitions": self.transitions.detach().clone(),
-            "initial": self.initial.detach().clone(),
-            "segments": [[[int(s), int(e), int(k)] for s, e, k in seq] for seq in self.segments],
-            "symbol_centers": None
-            if self.symbol_centers is None
-            else self.symbol_centers.detach().clone(),
-            "vocabulary": list(self.vocabulary),
-            "sentences": list(self.sentences),
-            "energies": [float(v) for v in self.energies],
-            "noise_var": float(self.noise_var),
-            "segment_penalty": float(self.segment_penalty),
-        }
+        from torchballet.learn.model_file import model_to_dict  # (model_file imports this module)
+
+        return model_to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "<dict>") -> MotionModel:
-        """Inverse of :meth:`to_dict`.
+        """Inverse of :meth:`to_dict`; validates every field.
 
         Raises:
-            ParseError: when the dict is not a MotionModel of a known version.
+            ParseError: naming ``source`` and the field, when the dict is not a
+                valid MotionModel of a known version.
         """
-        if not isinstance(d, dict) or d.get("format") != _FORMAT:
-            raise ParseError("not a torchballet MotionModel file (missing format key)", path=source)
-        if d.get("version") != FORMAT_VERSION:
-            raise ParseError(
-                f"MotionModel format version {d.get('version')!r} is not supported "
-                f"(this torchballet reads version {FORMAT_VERSION})",
-                path=source,
-            )
-        try:
-            prims = [
-                Primitive(
-                    name=str(p["name"]),
-                    kind=p["kind"],
-                    mean=p["mean"],
-                    A=p["A"],
-                    D=p["D"],
-                    B=p["B"],
-                    duration_mean=float(p["duration_mean"]),
-                    duration_std=float(p["duration_std"]),
-                    speed_std=float(p["speed_std"]),
-                    duration_min=int(p["duration_min"]),
-                    duration_max=int(p["duration_max"]),
-                )
-                for p in d["primitives"]
-            ]
-            model = cls(
-                primitives=prims,
-                transitions=d["transitions"],
-                initial=d["initial"],
-                fps=float(d["fps"]),
-                segments=[[(int(s), int(e), int(k)) for s, e, k in seq] for seq in d["segments"]],
-                symbol_centers=d["symbol_centers"],
-                vocabulary=[str(w) for w in d["vocabulary"]],
-                sentences=[str(w) for w in d["sentences"]],
-                energies=[float(v) for v in d["energies"]],
-                noise_var=float(d["noise_var"]),
-                segment_penalty=float(d["segment_penalty"]),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ParseError(f"corrupt MotionModel file: {exc!r}", path=source) from exc
-        k = model.n_primitives
-        if k == 0 or tuple(model.transitions.shape) != (k, k) or tuple(model.initial.shape) != (k,):
-            raise ParseError(
-                f"corrupt MotionModel file: {k} primitives but transitions "
-                f"{tuple(model.transitions.shape)} and initial {tuple(model.initial.shape)}",
-                path=source,
-            )
-        return model
+        from torchballet.learn.model_file import model_from_dict  # (model_file imports this module)
+
+        return model_from_dict(d, source)
 
     def save(self, path: str | Path) -> None:
         """Write the model with :func:`torch.save` (plain dicts and tensors)."""
@@ -427,27 +513,8 @@ class MotionModel:
         """Read a file written by :meth:`save` (``weights_only=True``).
 
         Raises:
-            ParseError: when the file is missing, corrupt or not a MotionModel.
+            ParseError: when the file is missing, corrupt or not a valid MotionModel.
         """
-        p = Path(path)
-        if not p.is_file():
-            raise ParseError("no such MotionModel file", path=str(p))
-        try:
-            d = torch.load(p, map_location="cpu", weights_only=True)
-        except Exception as exc:  # torch raises many types on corrupt input
-            raise ParseError(
-                f"cannot read MotionModel file ({type(exc).__name__}: {exc})", path=str(p)
-            ) from exc
-        return cls.from_dict(d, source=str(p))
+        from torchballet.learn.model_file import load_model  # (model_file imports this module)
 
-
-def _warp(mean: torch.Tensor, d: int) -> torch.Tensor:
-    """Mean trajectory :math:`(L, J)` linearly stretched to ``d`` rows -> :math:`(d, J)`."""
-    length = mean.shape[0]
-    if d == 1 or length == 1:
-        return mean[:1].expand(d, -1).clone()
-    u = torch.arange(d, dtype=mean.dtype) * ((length - 1) / (d - 1))
-    i0 = u.floor().long().clamp(max=length - 1)
-    i1 = (i0 + 1).clamp(max=length - 1)
-    w = (u - i0.to(mean.dtype)).unsqueeze(1)
-    return mean[i0] * (1 - w) + mean[i1] * w
+        return load_model(path)

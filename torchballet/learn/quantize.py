@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from torchballet._checks import as_float_tensor
+from torchballet._checks import as_float_tensor, check_sequences
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 
 __all__ = [
@@ -440,35 +440,6 @@ def smooth_labels(
     return out
 
 
-def _check_sequences(sequences: object, min_frames: int) -> list[torch.Tensor]:
-    if not isinstance(sequences, (list, tuple)) or len(sequences) == 0:
-        raise ConfigError("symbolize needs a non-empty list of sequences, each a (T, J) tensor")
-    out: list[torch.Tensor] = []
-    J: int | None = None
-    for i, s in enumerate(sequences):
-        x = as_float_tensor(s, f"sequences[{i}]")
-        if x.dim() != 2:
-            raise ShapeError(f"sequences[{i}] must have shape (T, J), got {tuple(x.shape)}")
-        if J is None:
-            J = int(x.shape[1])
-        elif x.shape[1] != J:
-            raise ShapeError(
-                f"all sequences must have the same J: sequences[0] has J={J}, "
-                f"sequences[{i}] has J={x.shape[1]}"
-            )
-        if x.shape[0] < min_frames:
-            raise ValueRangeError(
-                f"sequences[{i}] has {x.shape[0]} frames; at least {min_frames} "
-                f"(min_dwell) are needed to quantise it"
-            )
-        bad = ~torch.isfinite(x)
-        if bool(bad.any()):
-            frame = int(torch.nonzero(bad)[0, 0])
-            raise ValueRangeError(f"sequences[{i}] has a NaN or infinite value at frame {frame}")
-        out.append(x)
-    return out
-
-
 def symbolize(
     sequences: list[torch.Tensor],
     *,
@@ -534,7 +505,7 @@ def symbolize(
         raise ConfigError(f"min_dwell must be an int >= 1, got {min_dwell!r}")
     if margin < 0:
         raise ConfigError(f"margin must be >= 0, got {margin}")
-    seqs = _check_sequences(sequences, min_dwell)
+    seqs = check_sequences(sequences, min_dwell)
     X = torch.cat(seqs, dim=0)
     n_total = X.shape[0]
     if n_total < n_symbols:
