@@ -11,7 +11,7 @@ from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueR
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track.contracts import DynamicsModel, MeasurementModel
-from torchballet.track.mixture import MixtureConfig
+from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
 
 L = 15  # frames per primitive
@@ -472,3 +472,27 @@ def test_confidence_drops_when_the_observations_stop() -> None:
     res = Tracker(up_down_model(), AngleLikelihood(0.05), n_particles=256).track(obs, truth[0])
     assert res.confidence is not None
     assert float(res.confidence[0, 25:].mean()) < float(res.confidence[0, 5:15].mean()) - 0.2
+
+
+class _NoCorrection(MixtureDynamics):
+    def log_weight_correction(self, state: Any) -> None:
+        return None
+
+
+@pytest.mark.parametrize("steps", [1, 3])
+def test_gradient_refinement_keeps_the_posterior_unbiased(seed: int, steps: int) -> None:
+    # Every arm free, prior x ~ N(0, 0.3^2) per joint, observation 0.5 with noise 0.2:
+    # the exact posterior mean is 0.5 * 0.09 / (0.09 + 0.04).
+    cfg = MixtureConfig(free_enter=1.0, free_leave=0.0, free_velocity_std=0.3,
+                        free_position_std=0.0, init_std=0.0, jump_fraction=0.0,
+                        relocate_fraction=0.0, gradient_steps=steps)
+    obs = torch.stack([torch.zeros(2, 4), torch.full((2, 4), 0.5)])
+    exact = 0.5 * 0.09 / 0.13
+    lik = AngleLikelihood(0.2, wrap=False)
+    kw: dict[str, Any] = {"n_particles": 4000, "seed": seed}
+    dyn = MixtureDynamics(up_down_model(), cfg)
+    res = Tracker(up_down_model(), lik, dynamics=dyn, **kw).track(obs, torch.zeros(2, 4))
+    assert abs(float(res.angles[0, 1].mean()) - exact) < 0.015
+    biased = Tracker(up_down_model(), lik, dynamics=_NoCorrection(up_down_model(), cfg),
+                     **kw).track(obs, torch.zeros(2, 4))
+    assert abs(float(biased.angles[0, 1].mean()) - exact) > 0.04  # the test can fail

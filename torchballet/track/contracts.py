@@ -13,6 +13,7 @@ Shapes use the project's glossary: ``B`` videos, ``P`` particles, ``A`` arms (2)
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
 import torch
@@ -185,6 +186,29 @@ class DynamicsModel(ABC, Generic[S]):
     @abstractmethod
     def angles(self, state: S) -> torch.Tensor:
         """Joint angles :math:`(B, P, A, J)` of the particles."""
+
+    def refine(
+        self,
+        state: S,
+        previous: S,
+        log_likelihood_grad: Callable[[torch.Tensor], torch.Tensor],
+    ) -> S:
+        """Move predicted particles using the likelihood's gradient (default: no move).
+
+        A dynamics that refines must record the importance factor of its proposal so
+        that :meth:`log_weight_correction` returns it (the filter stays a valid
+        sampler).
+
+        Args:
+            state: the prediction from ``previous``.
+            previous: the particles before :meth:`predict`.
+            log_likelihood_grad: ``angles (B, P, A, J) -> d/d angles`` of the summed
+                per-arm log-likelihood of this frame, same shape.
+
+        Returns:
+            the refined state.
+        """
+        return state
 
     def primitive_probs(self, state: S, weights: torch.Tensor) -> torch.Tensor | None:
         """Posterior probability of each primitive per arm, or ``None``.

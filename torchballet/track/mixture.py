@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -91,6 +92,14 @@ class MixtureConfig:
             takes the primitive and phase of a mean-trajectory point near its pose).
         free_velocity_std: radians per frame of velocity noise of the free mode.
         free_position_std: radians of position noise per frame of the free mode.
+        gradient_steps: ascent steps on the log-likelihood that move each free arm's
+            proposal (a Langevin-type drift from the constant-velocity prediction
+            ``m``: ``x = m + mu(m) + s e``, ``s^2`` the free mode's variance, each step
+            ``s^2 / 2`` times the gradient); the importance factor
+            ``N(x; m, s^2) / N(x; m + mu, s^2)`` keeps the filter a valid sampler.
+            0 disables.
+        gradient_clip: largest drift per arm, in units of ``s`` (bounds the variance
+            of the importance factors).
     """
 
     pull: float = 0.2
@@ -114,6 +123,8 @@ class MixtureConfig:
     free_leave: float = 0.1
     free_velocity_std: float = 0.05
     free_position_std: float = 0.02
+    gradient_steps: int = 0
+    gradient_clip: float = 1.5
 
     @classmethod
     def paper(cls) -> MixtureConfig:
@@ -193,6 +204,11 @@ class MixtureConfig:
                 f"MixtureConfig needs 0 < min_speed < max_speed, got {self.min_speed}, "
                 f"{self.max_speed}"
             )
+        if self.gradient_steps < 0 or not self.gradient_clip > 0:
+            raise ConfigError(
+                "MixtureConfig needs gradient_steps >= 0 and gradient_clip > 0, got "
+                f"{self.gradient_steps}, {self.gradient_clip}"
+            )
         if self.jump_prior is not None and not 0.0 < self.jump_prior <= 1.0:
             raise ConfigError(
                 f"MixtureConfig.jump_prior must be in (0, 1] or None, got {self.jump_prior}"
@@ -217,6 +233,8 @@ class MixtureState(NamedTuple):
             (``None``: no free mode).
         velocity: radians per frame :math:`(B, P, A, J)`, the last step of each
             particle-arm (the free mode's velocity; ``None`` without a free mode).
+        proposal_log_weight: log importance factor of the gradient refinement
+            :math:`(B, P, A)` (``None``: no refinement this frame).
     """
 
     angles: torch.Tensor
@@ -226,6 +244,7 @@ class MixtureState(NamedTuple):
     jumped: torch.Tensor | None = None
     free: torch.Tensor | None = None
     velocity: torch.Tensor | None = None
+    proposal_log_weight: torch.Tensor | None = None
 
 
 def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -512,16 +531,17 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         return MixtureState(angles, k, ph, s, jumped, free, velocity)
 
     def log_weight_correction(self, state: MixtureState) -> torch.Tensor | None:
-        """Importance factor of the jump proposal, log, :math:`(B, P, A)` (or ``None``).
+        """Importance factors of the jump and gradient proposals, log, :math:`(B, P, A)`.
 
         The particles are drawn from ``q = (1 - f) p_dyn + f u`` (``f`` the
         ``jump_fraction``, ``u`` the uniform model states) while the prior is
         ``(1 - r) p_dyn + r u`` (``r`` the ``jump_prior``); labelling each draw by its
         component, the weight factor is ``r / f`` for jumped particle-arms and
-        ``(1 - r) / (1 - f)`` for the others. ``None`` when ``r = f`` (no correction).
+        ``(1 - r) / (1 - f)`` for the others. The gradient refinement of free arms
+        adds its own factor (:meth:`refine`). ``None`` when neither applies.
 
         Args:
-            state: particles from :meth:`predict`.
+            state: particles from :meth:`predict` (and :meth:`refine`).
 
         Returns:
             log factors to add to the per-arm log-likelihoods, or ``None``.
@@ -529,15 +549,73 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         c = self.config
         r = c.jump_prior
         f = c.jump_fraction
+        out = state.proposal_log_weight
         if r is None or f <= 0 or r == f or state.jumped is None:
-            return None
+            return out
         stay = math.log1p(-r) - math.log1p(-f) if r < 1 and f < 1 else 0.0
         jump = math.log(r) - math.log(f)
-        return torch.where(
+        fix = torch.where(
             state.jumped,
             torch.tensor(jump, dtype=state.phase.dtype),
             torch.tensor(stay, dtype=state.phase.dtype),
         )
+        return fix if out is None else fix + out
+
+    def refine(
+        self,
+        state: MixtureState,
+        previous: MixtureState,
+        log_likelihood_grad: Callable[[torch.Tensor], torch.Tensor],
+    ) -> MixtureState:
+        """Shift each free arm's proposal up the likelihood (``gradient_steps`` > 0).
+
+        The free arm's prediction is ``v' = v + s_v e``, ``x = theta + v' + s_p n``;
+        the refinement shifts both ``v'`` and ``x`` by ``mu(m)``, ``m = theta + v``,
+        a few clipped ascent steps of size ``s^2 / 2`` from ``m``. As ``mu`` depends
+        on the previous state only, the factor ``log N(v'; v, s_v^2) -
+        log N(v'; v + mu, s_v^2) = -(|mu|^2 + 2 s_v mu . e) / (2 s_v^2)`` corrects
+        the weights exactly.
+
+        Args:
+            state: the prediction from ``previous``.
+            previous: the particles before :meth:`predict`.
+            log_likelihood_grad: gradient of the summed log-likelihood w.r.t. angles.
+
+        Returns:
+            the refined state with ``proposal_log_weight`` set.
+        """
+        c = self.config
+        if (
+            c.gradient_steps == 0
+            or c.free_velocity_std == 0
+            or state.free is None
+            or previous.free is None
+            or previous.velocity is None
+            or state.velocity is None
+        ):
+            return state
+        free = state.free & previous.free  # arms that took a free step this frame
+        if not bool(free.any()):
+            return state
+        var = c.free_velocity_std**2 + c.free_position_std**2
+        var_v = c.free_velocity_std**2
+        m = previous.angles + previous.velocity
+        x = m
+        for _ in range(c.gradient_steps):
+            g = torch.nan_to_num(log_likelihood_grad(x), nan=0.0, posinf=0.0, neginf=0.0)
+            x = x + 0.5 * var * g
+        mu = x - m
+        norm = mu.norm(dim=-1, keepdim=True)
+        limit = c.gradient_clip * c.free_velocity_std
+        mu = mu * (limit / norm.clamp_min(limit))  # at most gradient_clip * s_v per arm
+        mu = mu * free.unsqueeze(-1).to(mu.dtype)
+        # The velocity draw v' = v + s_v e and the angles move together by mu, so the
+        # factor is that of the velocity's Gaussian: N(v'; v, s_v^2) / N(v'; v + mu, s_v^2).
+        e = state.velocity - previous.velocity
+        logw = -((mu**2).sum(-1) + 2.0 * (mu * e).sum(-1)) / (2.0 * var_v)
+        angles = state.angles + mu
+        velocity = state.velocity + mu
+        return state._replace(angles=angles, velocity=velocity, proposal_log_weight=logw)
 
     def _relocate(
         self,

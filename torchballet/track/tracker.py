@@ -237,6 +237,16 @@ class Tracker:
             ll = lik.log_likelihood(dyn.angles(s), obs)
             return ll if fix is None else ll + fix.sum(-1).to(ll.dtype)
 
+        def step(s: Any, obs: Any) -> Any:
+            pred = dyn.predict(s, gen)
+            return dyn.refine(pred, s, functools.partial(grad, obs=obs))
+
+        def grad(angles: torch.Tensor, obs: Any) -> torch.Tensor:
+            with torch.enable_grad():
+                x = angles.detach().requires_grad_(True)
+                (g,) = torch.autograd.grad(lik.log_likelihood_arms(x, obs).sum(), x)
+            return g
+
         show = (
             progress
             if progress is not None
@@ -281,7 +291,7 @@ class Tracker:
                 state,
                 lw,
                 log_likelihood=functools.partial(score, obs=obs),
-                predict=None if t == 0 else (lambda s: dyn.predict(s, gen)),
+                predict=None if t == 0 else functools.partial(step, obs=obs),
                 resampler=self.resampling,
                 ess_threshold=self.ess_threshold,
                 generator=gen,
