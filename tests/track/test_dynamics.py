@@ -175,7 +175,7 @@ def test_same_generator_seed_same_particles() -> None:
         return s
 
     a, b, c = run(1), run(1), run(2)
-    assert all(torch.equal(x, y) for x, y in zip(a, b))
+    assert all(x is None and y is None or torch.equal(x, y) for x, y in zip(a, b))
     assert not torch.equal(a.angles, c.angles)
 
 
