@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from tests.data.test_asf_amc import MINI_ASF, cached_clip
+from tests.data.mocap_texts import MINI_ASF, cached_clip
 from torchballet.body import ArmBody, euler_xyz, forward_kinematics
 from torchballet.body.kinematics import rot_x, rot_y, rot_z
 from torchballet.data import body_from_asf, parse_asf, skeleton_fk

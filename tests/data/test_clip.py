@@ -3,7 +3,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from tests.data.test_asf_amc import cached_clip
+from tests.data.mocap_texts import cached_clip
 from torchballet.data import LabeledClip, MotionClip
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 

@@ -1,16 +1,8 @@
 """Motion data: CMU ASF/AMC reader, synthetic ballet, clip containers."""
 
-from torchballet.data.asf_amc import (
-    AmcMotion,
-    AsfBone,
-    AsfSkeleton,
-    MocapSkeleton,
-    body_from_asf,
-    load_amc,
-    parse_amc,
-    parse_asf,
-    skeleton_fk,
-)
+from torchballet.body.skeleton import AsfBone, AsfSkeleton, skeleton_fk
+from torchballet.data.amc import AmcMotion, MocapSkeleton, load_amc, parse_amc
+from torchballet.data.asf import body_from_asf, parse_asf
 from torchballet.data.clip import LabeledClip, MotionClip, Segment
 from torchballet.data.synthetic import (
     BALLET_GRAMMAR,

@@ -1,6 +1,5 @@
 from __future__ import annotations
 
-import functools
 import math
 import re
 import tempfile
@@ -12,227 +11,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import torchballet
-from torchballet.data import (
-    AsfSkeleton,
-    MocapSkeleton,
-    MotionClip,
-    body_from_asf,
-    load_amc,
-    parse_asf,
-    skeleton_fk,
+from tests.data.mocap_texts import (
+    MINI_AMC,
+    MINI_ASF,
+    cached_clip,
+    expected_angles,
+    raw_frame,
+    raw_frames,
+    write,
 )
+from torchballet.data import MocapSkeleton, MotionClip, body_from_asf, load_amc
 from torchballet.errors import ConfigError, ParseError, TorchballetError
-
-# A small hand-written skeleton in the CMU layout (round numbers, not CMU data):
-# thorax -> clavicles -> humerus -> radius (-> wrist on the right), and a dof-less bone.
-MINI_ASF = """\
-# test skeleton
-:version 1.10
-:name mini
-:units
-  mass 1.0
-  length 0.45
-  angle deg
-:documentation
-   a skeleton for tests
-:root
-   order TX TY TZ RX RY RZ
-   axis XYZ
-   position 0 0 0
-   orientation 0 0 0
-:bonedata
-  begin
-     id 1
-     name hipjoint
-     direction 0 -1 0
-     length 2
-     axis 0 0 0  XYZ
-  end
-  begin
-     id 2
-     name thorax
-     direction 0 1 0
-     length 6
-     axis 0 0 0  XYZ
-    dof rx ry rz
-    limits (-20.0 45.0)
-           (-30.0 30.0)
-           (-30.0 30.0)
-  end
-  begin
-     id 3
-     name rclavicle
-     direction -0.98 0.17 0.1
-     length 3.3
-     axis 0 0 0  XYZ
-    dof ry rz
-    limits (-10.0 20.0)
-           (-20.0 0.0)
-  end
-  begin
-     id 4
-     name rhumerus
-     direction -1 0 0
-     length 5.5
-     axis -180 30 90  XYZ
-    dof rx ry rz
-    limits (-90.0 60.0)
-           (-90.0 90.0)
-           (-90.0 90.0)
-  end
-  begin
-     id 5
-     name rradius
-     direction -1 0 0
-     length 2.5
-     axis -180 30 90  XYZ
-    dof rx
-    limits (-10.0 170.0)
-  end
-  begin
-     id 6
-     name rwrist
-     direction -1 0 0
-     length 1.2
-     axis 0 -90 -90  XYZ
-    dof ry
-    limits (-180.0 0.0)
-  end
-  begin
-     id 7
-     name lclavicle
-     direction 0.98 0.15 0.06
-     length 3.5
-     axis 0 0 0  XYZ
-    dof ry rz
-    limits (-20.0 10.0)
-           (0.0 20.0)
-  end
-  begin
-     id 8
-     name lhumerus
-     direction 1 0 0
-     length 5.4
-     axis 180 -30 -90  XYZ
-    dof rx ry rz
-    limits (-60.0 90.0)
-           (-90.0 90.0)
-           (-90.0 90.0)
-  end
-  begin
-     id 9
-     name lradius
-     direction 1 0 0
-     length 2.4
-     axis 180 -30 -90  XYZ
-    dof rx
-    limits (-10.0 170.0)
-  end
-:hierarchy
-  begin
-    root hipjoint thorax
-    thorax rclavicle lclavicle
-    rclavicle rhumerus
-    rhumerus rradius
-    rradius rwrist
-    lclavicle lhumerus
-    lhumerus lradius
-  end
-"""
-
-MINI_AMC = """\
-#!OML:ASF mini.asf
-:FULLY-SPECIFIED
-:DEGREES
-1
-root 1.5 16.0 -15.0 10.0 -5.0 2.5
-thorax -2.0 3.0 4.0
-rclavicle 1.0 -2.0
-rhumerus -50.0 7.5 -76.0
-rradius 24.5
-rwrist -18.0
-lclavicle 0.5 1.5
-lhumerus -56.0 -2.5 87.5
-lradius 32.0
-2
-root 1.6 16.1 -15.1 11.0 -5.5 3.0
-thorax -2.5 3.5 4.5
-rclavicle 1.5 -2.5
-rhumerus -51.0 8.5 -75.0
-rradius 25.5
-rwrist -17.0
-lclavicle 0.0 2.0
-lhumerus -55.0 -3.5 86.5
-lradius 33.0
-3
-root 1.7 16.2 -15.2 12.0 -6.0 3.5
-thorax -3.0 4.0 5.0
-rclavicle 2.0 -3.0
-rhumerus -52.0 9.5 -74.0
-rradius 26.5
-rwrist -16.0
-lclavicle -0.5 2.5
-lhumerus -54.0 -4.5 85.5
-lradius 34.0
-"""
-
-ARM = {0: ("rhumerus", "rradius"), 1: ("lhumerus", "lradius")}
-
-
-def write(tmp: Path, asf: str = MINI_ASF, amc: str = MINI_AMC) -> tuple[Path, Path]:
-    a, m = tmp / "mini.asf", tmp / "mini.amc"
-    a.write_text(asf)
-    m.write_text(amc)
-    return a, m
-
-
-def expected_angles(values: dict[str, list[float]]) -> torch.Tensor:
-    """Per-arm (rx, ry, rz, elbow) radians with the left arm mirrored, from raw degrees."""
-    out = torch.zeros(2, 4, dtype=torch.float64)
-    for arm, (h, r) in ARM.items():
-        rx, ry, rz = (math.radians(v) for v in values[h])
-        e = math.radians(values[r][0])
-        sgn = -1.0 if arm == 1 else 1.0
-        out[arm] = torch.tensor([rx, sgn * ry, sgn * rz, e], dtype=torch.float64)
-    return out
-
-
-@functools.cache
-def cached_clip(asf: Path, amc: Path) -> MotionClip:
-    """Real clips are read once per test session (86_01 takes about a second)."""
-    return load_amc(asf, amc)
-
-
-def raw_frame(text: str, num: int) -> dict[str, list[float]]:
-    """Joint -> degrees of frame ``num``, read independently from the AMC text."""
-    start = re.search(rf"^{num}\s*$", text, flags=re.M)
-    assert start is not None
-    out: dict[str, list[float]] = {}
-    for line in text[start.end() :].splitlines():
-        tok = line.split()
-        if not tok:
-            continue
-        if len(tok) == 1 and tok[0].isdigit():
-            break
-        out[tok[0]] = [float(v) for v in tok[1:]]
-    return out
-
-
-def raw_frames(text: str) -> dict[int, dict[str, list[float]]]:
-    """An independent minimal reading of AMC text: frame number -> joint -> degrees."""
-    frames: dict[int, dict[str, list[float]]] = {}
-    cur: dict[str, list[float]] | None = None
-    for line in text.splitlines():
-        tok = line.split()
-        if not tok or tok[0].startswith(("#", ":")):
-            continue
-        if len(tok) == 1 and tok[0].isdigit():
-            cur = frames.setdefault(int(tok[0]), {})
-        else:
-            assert cur is not None
-            cur[tok[0]] = [float(v) for v in tok[1:]]
-    return frames
-
 
 # ----------------------------------------------------------------- mini skeleton
 
@@ -270,37 +59,6 @@ def test_raw_degrees_kept(tmp_path):
     assert mo.values["lhumerus"][2].tolist() == [-54.0, -4.5, 85.5]
 
 
-def test_parse_asf(tmp_path):
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    assert isinstance(sk, AsfSkeleton)
-    assert sk.name == "mini"
-    assert sk.root_order == ("tx", "ty", "tz", "rx", "ry", "rz")
-    assert sk.length_unit == 0.45
-    assert sk.metres_per_unit == pytest.approx(0.0254 / 0.45)
-    h = sk.bones["rhumerus"]
-    assert h.dof == ("rx", "ry", "rz")
-    assert h.axis == (-180.0, 30.0, 90.0) and h.axis_order == "XYZ"
-    assert h.direction == (-1.0, 0.0, 0.0) and h.length == 5.5
-    assert h.parent == "rclavicle"
-    assert h.limits == ((-90.0, 60.0), (-90.0, 90.0), (-90.0, 90.0))
-    assert sk.bones["hipjoint"].dof == ()
-    assert sk.children["thorax"] == ("rclavicle", "lclavicle")
-    # Parents come before children.
-    order = list(sk.bones)
-    for b in sk.bones.values():
-        assert b.parent == "root" or order.index(b.parent) < order.index(b.name)
-
-
-def test_asf_radians_units(tmp_path):
-    asf = MINI_ASF.replace("angle deg", "angle rad").replace(
-        "axis -180 30 90  XYZ", f"axis {-math.pi} {math.pi / 6} {math.pi / 2}  XYZ"
-    )
-    a, _ = write(tmp_path, asf=asf)
-    sk = parse_asf(a)
-    assert sk.bones["rhumerus"].axis == pytest.approx((-180.0, 30.0, 90.0))
-
-
 def test_amc_radians_header(tmp_path):
     amc = MINI_AMC.replace(":DEGREES", ":RADIANS").replace("rradius 24.5", "rradius 0.5")
     a, m = write(tmp_path, amc=amc)
@@ -310,86 +68,6 @@ def test_amc_radians_header(tmp_path):
     assert mo.values["root"][0, 0].item() == pytest.approx(1.5)
 
 
-def test_skeleton_fk_rest_pose(tmp_path):
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    fk = skeleton_fk(sk, {})
-    eye = torch.eye(3, dtype=torch.float64)
-    for pos, rot in fk.values():
-        assert pos.shape == (3,) and rot.shape == (3, 3)
-        torch.testing.assert_close(rot, eye)  # C I C^-1 = I everywhere
-    # End points add length * direction along the chain.
-    want = (
-        6 * torch.tensor([0.0, 1, 0])
-        + 3.3 * torch.tensor([-0.98, 0.17, 0.1])
-        + 5.5 * torch.tensor([-1.0, 0, 0])
-    )
-    torch.testing.assert_close(fk["rhumerus"][0], want.double())
-
-
-def test_skeleton_fk_root_motion(tmp_path):
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    fk = skeleton_fk(sk, {"root": [1.0, 2.0, 3.0, 0.0, 90.0, 0.0]})
-    torch.testing.assert_close(fk["root"][0], torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64))
-    # Ry(90) maps -x to +z: the right humerus end (at -x, ahead of the thorax) turns.
-    rel = fk["rradius"][0] - fk["rhumerus"][0]
-    torch.testing.assert_close(
-        rel, torch.tensor([0.0, 0.0, 2.5], dtype=torch.float64), atol=1e-12, rtol=0
-    )
-
-
-def test_skeleton_fk_dof_order(tmp_path):
-    # M is the product of the dof rotations, first-listed applied first: Rz Ry Rx.
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    fk = skeleton_fk(sk, {"thorax": [90.0, 90.0, 0.0]})
-    # Rx(90) then Ry(90): y -> z -> -x... Ry(90) z = +x.
-    end = fk["thorax"][0] - fk["root"][0]
-    torch.testing.assert_close(
-        end, torch.tensor([6.0, 0.0, 0.0], dtype=torch.float64), atol=1e-12, rtol=0
-    )
-
-
-def test_skeleton_fk_cardinality(tmp_path):
-    a, m = write(tmp_path)
-    clip = load_amc(a, m)
-    batched = clip.skeleton.fk()
-    for t in range(3):
-        one = clip.skeleton.fk(t)
-        for b in ("root", "rwrist", "lradius", "hipjoint"):
-            assert batched[b][0].shape == (3, 3) and batched[b][1].shape == (3, 3, 3)
-            torch.testing.assert_close(batched[b][0][t], one[b][0])
-            torch.testing.assert_close(batched[b][1][t], one[b][1])
-
-
-def test_skeleton_fk_exception(tmp_path):
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    with pytest.raises(ConfigError, match="unknown joint"):
-        skeleton_fk(sk, {"nose": [1.0]})
-    with pytest.raises(ConfigError, match="needs 3 values"):
-        skeleton_fk(sk, {"rhumerus": [1.0, 2.0]})
-
-
-def test_body_from_asf_mini(tmp_path):
-    a, _ = write(tmp_path)
-    sk = parse_asf(a)
-    body = body_from_asf(sk)
-    m = 0.0254 / 0.45
-    assert body.upper_arm_length == pytest.approx(0.5 * (5.5 + 5.4) * m)
-    # Left forearm has no wrist bone: radius only; right adds the wrist.
-    assert body.forearm_length == pytest.approx(0.5 * (2.5 + 1.2 + 2.4) * m)
-    assert body.shoulder_half_width == pytest.approx(0.5 * (3.3 * 0.98 + 3.5 * 0.98) * m)
-    # Left axis stored mirrored: S C_l S equals the right arm's axis here.
-    torch.testing.assert_close(
-        torch.tensor(body.humerus_axis[1]), torch.tensor(body.humerus_axis[0]), atol=1e-12, rtol=0
-    )
-    assert body.humerus_direction[1] == pytest.approx((-1.0, 0.0, 0.0))
-    # Path input works too.
-    assert body_from_asf(a) == body
-
-
 def test_load_amc_bad_fps(tmp_path):
     a, m = write(tmp_path)
     with pytest.raises(ConfigError, match="fps"):
@@ -397,59 +75,6 @@ def test_load_amc_bad_fps(tmp_path):
 
 
 # ----------------------------------------------------------------- bad input
-
-ASF_CASES = {
-    "no_bonedata": (
-        lambda s: s.replace(s[s.index(":bonedata") : s.index(":hierarchy")], ""),
-        "missing :bonedata",
-    ),
-    "no_hierarchy": (lambda s: s[: s.index(":hierarchy")], "missing :hierarchy"),
-    "bad_number": (
-        lambda s: s.replace("direction -1 0 0", "direction -1 zero 0", 1),
-        "not a number",
-    ),
-    "count": (lambda s: s.replace("direction -1 0 0", "direction -1 0", 1), "needs 3 numbers"),
-    "no_end": (
-        lambda s: s.replace("  end\n  begin\n     id 5", "  begin\n     id 5"),
-        "'begin' inside",
-    ),
-    "axis_order": (
-        lambda s: s.replace("axis -180 30 90  XYZ", "axis -180 30 90  XYY", 1),
-        "permutation",
-    ),
-    "unknown_parent": (lambda s: s.replace("rradius rwrist", "rfoot rwrist"), "unknown parent"),
-    "orphan": (lambda s: s.replace("    rradius rwrist\n", ""), "not connected"),
-    "two_parents": (
-        lambda s: s.replace("lhumerus lradius", "lhumerus lradius rwrist"),
-        "two parents",
-    ),
-    "keyword": (lambda s: s.replace("     id 3\n", "     idd 3\n"), "unknown bone keyword"),
-    "limits": (
-        lambda s: s.replace("    limits (-10.0 170.0)\n", "    limits (-10.0 x)\n", 1),
-        "limits",
-    ),
-    "empty": (lambda s: "", "empty ASF"),
-    "no_order": (lambda s: s.replace("   order TX TY TZ RX RY RZ\n", ""), "no 'order'"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(ASF_CASES))
-def test_exception_asf(tmp_path, case):
-    mutate, msg = ASF_CASES[case]
-    a, m = write(tmp_path, asf=mutate(MINI_ASF))
-    with pytest.raises(ParseError, match=re.escape(msg)) as info:
-        load_amc(a, m)
-    assert info.value.path == str(a)
-    assert str(a) in str(info.value)
-
-
-def test_exception_asf_line_number(tmp_path):
-    asf = MINI_ASF.replace("length 5.5", "length 5.5.5")
-    a, m = write(tmp_path, asf=asf)
-    with pytest.raises(ParseError) as info:
-        parse_asf(a)
-    assert info.value.line == MINI_ASF.splitlines().index("     length 5.5") + 1
-    assert f"{a}:{info.value.line}:" in str(info.value)
 
 
 def test_exception_missing_arm_joint(tmp_path):
@@ -762,10 +387,79 @@ def test_real_corrupted_copies(cmu_dir, text_05_03, tmp_path):
         load_amc(a, cmu_dir / "05_03.amc")
 
 
-def test_real_body_from_asf(cmu_dir):
-    body = body_from_asf(cmu_dir / "05.asf")
-    m = 0.0254 / 0.45
-    assert body.upper_arm_length == pytest.approx(0.5 * (5.58976 + 5.41917) * m)
-    assert body.forearm_length == pytest.approx(0.5 * (2.4806 + 1.2403 + 2.44373 + 1.22186) * m)
-    assert 0.25 < body.upper_arm_length < 0.40 and 0.15 < body.forearm_length < 0.35
-    assert 0.12 < body.shoulder_half_width < 0.25
+# ----------------------------------------------------------------- physical range checks
+
+AMC_RANGE_CASES = {
+    "deg_1e20": ("rradius 25.5", "rradius 1e20", "rx = 1e+20 degrees"),
+    "deg_1e5": ("rhumerus -51.0 8.5 -75.0", "rhumerus -51.0 1e5 -75.0", "ry = 100000 degrees"),
+    "deg_negative": ("lradius 33.0", "lradius -10000.5", "rx = -10000.5 degrees"),
+    "root_rotation": (
+        "root 1.6 16.1 -15.1 11.0 -5.5 3.0",
+        "root 1.6 16.1 -15.1 11.0 -5.5 3e4",
+        "rz = 30000 degrees",
+    ),
+    "root_translation": (
+        "root 1.6 16.1 -15.1 11.0 -5.5 3.0",
+        "root 1.6 2e6 -15.1 11.0 -5.5 3.0",
+        "ty = 2e+06 ASF units",
+    ),
+    "frame_overflow": (
+        "\n3\n",
+        "\n99999999999999999999999\n",
+        "frame number 99999999999999999999999",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(AMC_RANGE_CASES))
+def test_exception_amc_physical_range(tmp_path, case):
+    old, new, msg = AMC_RANGE_CASES[case]
+    assert MINI_AMC.count(old) >= 1
+    text = MINI_AMC.replace(old, new, 1)
+    a, m = write(tmp_path, amc=text)
+    with pytest.raises(ParseError, match=re.escape(msg)) as info:
+        load_amc(a, m)
+    assert info.value.path == str(m)
+    want = next(i for i, s in enumerate(text.splitlines(), 1) if s == new.strip("\n"))
+    assert info.value.line == want
+    assert f"{m}:{want}:" in str(info.value)
+
+
+def test_amc_radians_range_in_degrees(tmp_path):
+    # 200 rad = 11459 degrees: refused; 100 rad = 5730 degrees: a plausible (wound) angle
+    amc = MINI_AMC.replace(":DEGREES", ":RADIANS")
+    a, m = write(tmp_path, amc=amc.replace("rradius 24.5", "rradius 200"))
+    with pytest.raises(ParseError, match="rx = 11459.2 degrees"):
+        load_amc(a, m)
+    a, m = write(tmp_path, amc=amc.replace("rradius 24.5", "rradius 100"))
+    assert load_amc(a, m).skeleton.motion.values["rradius"][0, 0].item() == pytest.approx(
+        math.degrees(100)
+    )
+
+
+def test_amc_large_plausible_values_accepted(tmp_path):
+    text = MINI_AMC.replace("rradius 25.5", "rradius 9999.0").replace(
+        "root 1.6 16.1 -15.1", "root 1.6 5e5 -15.1"
+    )
+    a, m = write(tmp_path, amc=text)
+    mo = load_amc(a, m).skeleton.motion
+    assert mo.values["rradius"][1, 0].item() == 9999.0 and mo.values["root"][1, 1].item() == 5e5
+
+
+def test_amc_utf8_bom(tmp_path):
+    a, m = write(tmp_path)
+    want = load_amc(a, m).angles
+    m.write_bytes(b"\xef\xbb\xbf" + MINI_AMC.encode())
+    assert torch.equal(load_amc(a, m).angles, want)
+    # a file that starts with its first frame number right after the mark
+    m.write_bytes(b"\xef\xbb\xbf" + MINI_AMC.split(":DEGREES\n", 1)[1].encode())
+    assert torch.equal(load_amc(a, m).angles, want)
+
+
+def test_exception_amc_not_a_file(tmp_path):
+    a, m = write(tmp_path)
+    with pytest.raises(ParseError, match="no such file") as info:
+        load_amc(a, tmp_path / "missing.amc")
+    assert info.value.path == str(tmp_path / "missing.amc")
+    with pytest.raises(ParseError, match="folder"):
+        load_amc(a, tmp_path)
