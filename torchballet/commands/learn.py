@@ -73,6 +73,7 @@ def _run(args: argparse.Namespace) -> int:
     from torchballet.data.asf_amc import load_amc, parse_asf
     from torchballet.errors import ConfigError
     from torchballet.learn import fit_clips
+    from torchballet.learn.free_mode import fit_free_mode
     from torchballet.report.learn_plots import (
         plot_energy,
         plot_segmentation,
@@ -117,9 +118,10 @@ def _run(args: argparse.Namespace) -> int:
     # 3. Fit and write.
     with plan.staged() as staged:
         t0 = time.perf_counter()
-        model = fit_clips(
-            [c if c.fps == args.fps else c.resample(args.fps) for c in clips], **options
-        )
+        train = [c if c.fps == args.fps else c.resample(args.fps) for c in clips]
+        model = fit_clips(train, **options)
+        # The tracker's free mode: switching rates by cross-validation over the clips.
+        model = fit_free_mode(model, train, **options)
         took = time.perf_counter() - t0
         model.save(staged[out])
         if plots is not None:

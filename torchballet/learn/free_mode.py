@@ -12,8 +12,8 @@ never on test videos:
   same distance on the model's own training frames; the per-frame rates of on -> off
   and off -> on runs are the switching probabilities;
 - **noise of the constant-velocity model** ``v_t = v_{t-1} + s_v e_t``,
-  ``x_t = x_{t-1} + v_t + s_p n_t`` from the second differences ``d_t`` of the angles:
-  ``Var d = s_v^2 + 2 s_p^2`` and ``Cov(d_t, d_{t-1}) = -s_p^2``.
+  ``x_t = x_{t-1} + v_t + s_p n_t`` from the second differences of the angles
+  (:func:`cv_noise`).
 """
 
 from __future__ import annotations
@@ -21,14 +21,23 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 
 from torchballet.data.clip import MotionClip
 from torchballet.errors import ConfigError
-from torchballet.learn.model import MotionModel
 
-__all__ = ["FreeModeStats", "estimate_free_mode", "nearest_mean_distance", "cv_noise"]
+if TYPE_CHECKING:  # model.py stores FreeModeStats, so it cannot be imported here
+    from torchballet.learn.model import MotionModel
+
+__all__ = [
+    "FreeModeStats",
+    "estimate_free_mode",
+    "fit_free_mode",
+    "nearest_mean_distance",
+    "cv_noise",
+]
 
 
 @dataclass(frozen=True)
@@ -71,7 +80,7 @@ def nearest_mean_distance(angles: torch.Tensor, model: MotionModel) -> torch.Ten
         radians :math:`(N,)`.
 
     Example:
-        >>> from torchballet.learn.model import Primitive
+        >>> from torchballet.learn.model import MotionModel, Primitive
         >>> prim = Primitive("a", "dynamic", torch.zeros(3, 4), torch.eye(4),
         ...                  torch.zeros(4), torch.eye(4), 3.0, 0.0)
         >>> m = MotionModel([prim], torch.ones(1, 1), torch.ones(1), fps=25.0)
@@ -85,28 +94,29 @@ def nearest_mean_distance(angles: torch.Tensor, model: MotionModel) -> torch.Ten
 def cv_noise(clips: Sequence[MotionClip]) -> tuple[float, float]:
     """``(velocity_std, position_std)`` of a constant-velocity fit, radians per frame.
 
+    Every second difference ``d_t = x_t - 2 x_{t-1} + x_{t-2}`` is read as a velocity
+    innovation (acceleration), so ``velocity_std`` is their root mean square over
+    frames, joints and arms: a deliberately wide prior (measurement noise in the
+    training data counts as motion). ``position_std`` is a tenth of it.
+
     Args:
         clips: motion at the tracking frame rate, angles :math:`(T, A, J)`.
 
     Returns:
-        the two noise levels, averaged over joints and arms.
+        the two noise levels.
     """
-    var_d, cov_d = [], []
+    sq, n = 0.0, 0
     for c in clips:
         x = c.angles.double()
-        if x.shape[0] < 4:
+        if x.shape[0] < 3:
             continue
         d = x[2:] - 2 * x[1:-1] + x[:-2]  # (T-2, A, J)
-        d = d - d.mean(0)
-        var_d.append((d**2).mean(0))
-        cov_d.append((d[1:] * d[:-1]).mean(0))
-    if not var_d:
-        raise ConfigError("cv_noise needs clips with at least 4 frames")
-    var = torch.stack(var_d).mean(0)
-    pos2 = (-torch.stack(cov_d).mean(0)).clamp_min(0.0)
-    pos2 = torch.minimum(pos2, var / 2)
-    vel2 = (var - 2 * pos2).clamp_min(0.0)
-    return float(vel2.mean().sqrt()), float(pos2.mean().sqrt())
+        sq += float((d**2).sum())
+        n += d.numel()
+    if n == 0:
+        raise ConfigError("cv_noise needs clips with at least 3 frames")
+    vel = math.sqrt(sq / n)
+    return vel, 0.1 * vel
 
 
 def _rates(off: torch.Tensor) -> tuple[int, int, int, int]:
@@ -125,6 +135,7 @@ def estimate_free_mode(
     fit: Callable[[list[MotionClip]], MotionModel],
     quantile: float = 0.95,
     floor: float = 0.005,
+    n_folds: int = 3,
 ) -> FreeModeStats:
     """Free-mode switching rates and noise by cross-validation over training clips.
 
@@ -133,6 +144,8 @@ def estimate_free_mode(
         fit: learns a model from clips, e.g. ``lambda cs: fit_clips(cs, **options)``.
         quantile: in-sample distance quantile above which a held-out frame is off-model.
         floor: least switching probability (a fold with no switch still allows some).
+        n_folds: clips are dealt round-robin into at most this many folds; each fold
+            is held out once (so ``n_folds`` refits).
 
     Returns:
         the :class:`FreeModeStats`.
@@ -152,14 +165,18 @@ def estimate_free_mode(
             MotionClip(c.angles[:half], c.fps, f"{c.name}[:half]"),
             MotionClip(c.angles[half:], c.fps, f"{c.name}[half:]"),
         ]
+    if n_folds < 2:
+        raise ConfigError(f"n_folds must be >= 2, got {n_folds}")
+    n = min(n_folds, len(clips))
+    folds = [[c for i, c in enumerate(clips) if i % n == f] for f in range(n)]
     n_on = n_enter = n_off = n_leave = 0
     off_frames = total = 0
-    for i, held in enumerate(clips):
-        train = clips[:i] + clips[i + 1 :]
+    for f, held_out in enumerate(folds):
+        train = [c for g, fold in enumerate(folds) if g != f for c in fold]
         model = fit(train)
         own = torch.cat([c.angles.reshape(-1, c.angles.shape[-1]) for c in train])
         tau = float(torch.quantile(nearest_mean_distance(own.float(), model), quantile))
-        for a in range(held.angles.shape[1]):
+        for held, a in ((h, a) for h in held_out for a in range(h.angles.shape[1])):
             off = nearest_mean_distance(held.angles[:, a].float(), model) > tau
             on_c, enter_c, off_c, leave_c = _rates(off)
             n_on, n_enter, n_off, n_leave = (
@@ -180,3 +197,24 @@ def estimate_free_mode(
         position_std=pos,
         off_share=off_frames / max(total, 1),
     )
+
+
+def fit_free_mode(
+    model: MotionModel, clips: Sequence[MotionClip], **fit_options: object
+) -> MotionModel:
+    """``model`` with :attr:`~MotionModel.free_mode` estimated from its training clips.
+
+    Args:
+        model: the model learned from ``clips``.
+        clips: its training clips.
+        **fit_options: the options the model was fitted with (for the fold refits).
+
+    Returns:
+        a copy of the model carrying the :class:`FreeModeStats`.
+    """
+    import dataclasses
+
+    from torchballet.learn.estimator import fit_clips
+
+    stats = estimate_free_mode(clips, lambda cs: fit_clips(cs, **fit_options))
+    return dataclasses.replace(model, free_mode=stats)

@@ -21,6 +21,7 @@ import torch
 from torchballet._checks import as_float_tensor, check_finite, check_shape
 from torchballet._warp import time_warp
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.segment import segment_sequence
 
 __all__ = [
@@ -249,6 +250,8 @@ class MotionModel:
         noise_var: per-angle variance of the training residuals to the mean
             trajectories (radians^2), the scale of :meth:`segment`'s data term.
         segment_penalty: cost added per segment in :meth:`segment` (nats).
+        free_mode: the tracker's free-mode parameters estimated from the training
+            data (:func:`~torchballet.learn.free_mode.estimate_free_mode`), or ``None``.
 
     Raises:
         ConfigError: no primitives, or an element that is not a :class:`Primitive`.
@@ -265,6 +268,7 @@ class MotionModel:
     training: TrainingReport = field(default_factory=TrainingReport)
     noise_var: float = 0.01
     segment_penalty: float = 0.0
+    free_mode: FreeModeStats | None = None
 
     def __post_init__(self) -> None:
         prims = tuple(self.primitives)
@@ -285,6 +289,10 @@ class MotionModel:
         initial = _tensor(self.initial, "initial", (k,))
         _distribution(trans, "transitions", zero_rows=True)
         _distribution(initial, "initial")
+        if self.free_mode is not None and not isinstance(self.free_mode, FreeModeStats):
+            raise ConfigError(
+                f"free_mode must be FreeModeStats or None, got {type(self.free_mode).__name__}"
+            )
         if not isinstance(self.training, TrainingReport):
             raise ConfigError(
                 f"training must be a TrainingReport, got {type(self.training).__name__}"

@@ -8,12 +8,14 @@ its :class:`~torchballet.errors.ParseError`.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from torchballet.errors import ParseError, TorchballetError
+from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.model import FORMAT_VERSION, MotionModel, Primitive, TrainingReport
 
 __all__ = ["model_to_dict", "model_from_dict", "load_model"]
@@ -53,6 +55,7 @@ def model_to_dict(model: MotionModel) -> dict[str, Any]:
         "energies": [float(v) for v in tr.energies],
         "noise_var": float(model.noise_var),
         "segment_penalty": float(model.segment_penalty),
+        "free_mode": None if model.free_mode is None else dataclasses.asdict(model.free_mode),
     }
 
 
@@ -193,11 +196,29 @@ def model_from_dict(d: object, source: str = "<dict>") -> MotionModel:
             training=training,
             noise_var=r.number("noise_var"),
             segment_penalty=r.number("segment_penalty"),
+            free_mode=_free_mode(d, source),
         )
     except ParseError:
         raise
     except TorchballetError as exc:
         raise ParseError(f"corrupt MotionModel file: {exc}", path=source) from exc
+
+
+def _free_mode(d: dict[str, Any], source: str) -> FreeModeStats | None:
+    """The optional ``free_mode`` entry (files written before it existed have none)."""
+    fm = d.get("free_mode")
+    if fm is None:
+        return None
+    names = ("enter", "leave", "velocity_std", "position_std", "off_share")
+    if not isinstance(fm, dict) or set(fm) != set(names):
+        raise ParseError(f"free_mode must be a dict with keys {', '.join(names)}", path=source)
+    values = {}
+    for n in names:
+        v = fm[n]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ParseError(f"free_mode.{n} must be a number, got {type(v).__name__}", path=source)
+        values[n] = float(v)
+    return FreeModeStats(**values)
 
 
 def _numbers(r: _Reader, key: str) -> list[float]:

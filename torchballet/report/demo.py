@@ -74,6 +74,7 @@ def run_demo(
     from torchballet.evaluate.metrics import arm_length_px, keypoint_errors, lost_share
     from torchballet.evaluate.presets import build_tracker
     from torchballet.learn import fit_clips
+    from torchballet.learn.free_mode import fit_free_mode
     from torchballet.render import render_video
     from torchballet.render.io import write_video
     from torchballet.render.overlay import draw_overlay
@@ -96,7 +97,7 @@ def run_demo(
 
     # 2. Learn.
     t0 = time.perf_counter()
-    model = fit_clips(clips)
+    model = fit_free_mode(fit_clips(clips), clips)
     t_learn = time.perf_counter() - t0
     model.save(out / "model.pt")
     plot_vocabulary_graph(model, out / "vocabulary.png")

@@ -22,8 +22,7 @@ from typing import NamedTuple
 
 import torch
 
-from torchballet._checks import check_finite
-from torchballet.errors import ConfigError, ShapeError
+from torchballet.errors import ConfigError
 from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.model import MotionModel
 from torchballet.track.contracts import DynamicsModel, check_init_angles
@@ -92,6 +91,9 @@ class MixtureConfig:
             takes the primitive and phase of a mean-trajectory point near its pose).
         free_velocity_std: radians per frame of velocity noise of the free mode.
         free_position_std: radians of position noise per frame of the free mode.
+        free_from_model: when the model carries free-mode estimates from its training
+            data (``MotionModel.free_mode``), use them instead of the four ``free_*``
+            values above.
         gradient_steps: ascent steps on the log-likelihood that move each free arm's
             proposal (a Langevin-type drift from the constant-velocity prediction
             ``m``: ``x = m + mu(m) + s e``, ``s^2`` the free mode's variance, each step
@@ -123,6 +125,7 @@ class MixtureConfig:
     free_leave: float = 0.1
     free_velocity_std: float = 0.05
     free_position_std: float = 0.02
+    free_from_model: bool = True
     gradient_steps: int = 0
     gradient_clip: float = 1.5
 
@@ -318,42 +321,37 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         config: MixtureConfig | None = None,
         dtype: torch.dtype = torch.float32,
     ) -> None:
-        self.config = config or MixtureConfig()
-        st = model.stacked(dtype)
-        k = st["means"].shape[0]
-        trans = st["transitions"]
-        if trans.shape != (k, k):
-            raise ShapeError(
-                f"model.transitions must have shape ({k}, {k}), got {tuple(trans.shape)}"
-            )
-        check_finite(trans, "model.transitions")
-        if bool((trans < 0).any()):
-            raise ConfigError("model.transitions has negative entries")
-        initial = st["initial"].clamp_min(0)
-        if not float(initial.sum()) > 0:
-            initial = torch.ones(k, dtype=dtype)
-        initial = initial / initial.sum()
+        config = config or MixtureConfig()
+        if config.free_mode and config.free_from_model and model.free_mode is not None:
+            config = config.with_free_mode(model.free_mode)
+        self.config = config
+        # The model validated its tensors when it was made (shapes, finiteness,
+        # stochastic rows); the table is all the tracker reads of it.
+        st = model.primitive_table(dtype)
+        k = st.means.shape[0]
+        trans = st.transitions
+        initial = st.initial / st.initial.sum()
         # A row with no outgoing mass (a primitive seen only at sequence ends) restarts
-        # from the initial distribution instead of failing.
+        # from the initial distribution.
         row = trans.sum(-1, keepdim=True)
         trans = torch.where(row > 0, trans / row.clamp_min(1e-30), initial.expand(k, k))
-        self.means = st["means"]
-        self.lengths = st["lengths"].clamp_min(1)
-        self.A = st["A"]
-        self.D = st["D"]
-        self.B = st["B"]
-        self.is_static = st["is_static"]
+        self.means = st.means
+        self.lengths = st.lengths.clamp_min(1)
+        self.A = st.A
+        self.D = st.D
+        self.B = st.B
+        self.is_static = st.is_static
         self.transitions = trans
         self.initial = initial
-        dur = st["duration_mean"].clamp_min(1.0)
+        dur = st.duration_mean.clamp_min(1.0)
         self.duration = dur
         # Normalised-trajectory steps per frame at speed 1 (1 for one-pose primitives).
         steps = (self.lengths - 1).to(dtype) / dur
         self.steps_per_frame = torch.where(self.lengths > 1, steps, torch.ones_like(steps))
         # Spread of the speed drawn on entry: the learned speed spread for moves, the
         # relative duration spread for holds (a hold lasts duration_mean / s frames).
-        rel_dur = st["duration_std"].clamp_min(0) / dur
-        self.entry_speed_std = torch.where(self.is_static, rel_dur, st["speed_std"].clamp_min(0))
+        rel_dur = st.duration_std.clamp_min(0) / dur
+        self.entry_speed_std = torch.where(self.is_static, rel_dur, st.speed_std.clamp_min(0))
         self.n_primitives = int(k)
         self.n_joints = int(self.means.shape[-1])
         self.dtype = dtype
