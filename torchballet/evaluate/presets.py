@@ -106,8 +106,16 @@ register(
     TrackerPreset(
         "mixture_paper",
         "mixture",
-        mixture=MixtureConfig(jump_fraction=0.0, relocate_fraction=0.0),
-        description="the paper's mixture: branches only at a primitive's end, no jumps",
+        mixture=MixtureConfig.paper(),
+        description="the paper's mixture: no free mode, branches only at a primitive's end",
+    )
+)
+register(
+    TrackerPreset(
+        "mixture_no_free",
+        "mixture",
+        mixture=MixtureConfig(free_mode=False),
+        description="the default before the free mode: jumps and relocation, no free mode",
     )
 )
 register(
@@ -183,6 +191,7 @@ def build_tracker(
             ready measurement model.
 
     Example:
+        >>> import torch
         >>> from torchballet.likelihood.angles import AngleLikelihood
         >>> from torchballet.learn.model import MotionModel, Primitive
         >>> prim = Primitive("a", "dynamic", torch.zeros(5, 4), torch.eye(4),
@@ -221,3 +230,19 @@ def build_tracker(
         cv_config=preset.constant_velocity,
         **dict(preset.tracker_options),
     )
+register(
+    TrackerPreset(
+        "free_only",
+        "mixture",
+        mixture=MixtureConfig.free_only(),
+        description="every arm in the free mode: constant velocity with the model's noise",
+    )
+)
+register(
+    TrackerPreset(
+        "mixture_gradient",
+        "mixture",
+        mixture=MixtureConfig(gradient_steps=2),
+        description="the default mixture with 2 clipped gradient steps on free arms' proposals",
+    )
+)

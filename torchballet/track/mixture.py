@@ -131,8 +131,16 @@ class MixtureConfig:
 
     @classmethod
     def paper(cls) -> MixtureConfig:
-        """The paper's pure mixture: no free mode (particles stay on the primitives)."""
-        return cls(free_mode=False)
+        """The paper's pure mixture: no free mode, no jumps, no relocation.
+
+        Particles stay on the primitives and change primitive only at a primitive's end.
+        """
+        return cls(free_mode=False, jump_fraction=0.0, relocate_fraction=0.0)
+
+    @classmethod
+    def free_only(cls) -> MixtureConfig:
+        """Every arm in the free mode: constant velocity with the model's learned noise."""
+        return cls(free_enter=1.0, free_leave=0.0, jump_fraction=0.0, relocate_fraction=0.0)
 
     def with_free_mode(self, stats: FreeModeStats) -> MixtureConfig:
         """A copy whose free mode uses switching rates and noise estimated from data.
