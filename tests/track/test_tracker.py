@@ -496,3 +496,16 @@ def test_gradient_refinement_keeps_the_posterior_unbiased(seed: int, steps: int)
     biased = Tracker(up_down_model(), lik, dynamics=_NoCorrection(up_down_model(), cfg),
                      **kw).track(obs, torch.zeros(2, 4))
     assert abs(float(biased.angles[0, 1].mean()) - exact) > 0.04  # the test can fail
+
+
+def test_no_init_angles_asks_the_likelihood() -> None:
+    truth, _ = up_down_truth(6)
+    with pytest.raises(ConfigError, match="init_angles"):
+        Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=8).track(truth)
+
+    class FirstFrameIsThePose(AngleLikelihood):
+        def initial_pose(self, first_observation: torch.Tensor, model: Any) -> torch.Tensor:
+            return first_observation
+
+    res = Tracker(up_down_model(), FirstFrameIsThePose(0.1), n_particles=32).track(truth)
+    assert rmse(res.angles[0], truth) < 0.1

@@ -104,6 +104,33 @@ class MeasurementModel(ABC):
             pose: the pose in that frame, radians :math:`(B, A, J)`.
         """
 
+    def initial_pose(self, first_observation: Any, model: Any) -> torch.Tensor:
+        """Find the first pose when the user gives none (``Tracker.track(video)``).
+
+        Args:
+            first_observation: frame 0 of every video, e.g. :math:`(B, 3, H, W)`.
+            model: the :class:`~torchballet.learn.model.MotionModel` (its learned poses
+                are candidates).
+
+        Returns:
+            radians :math:`(B, A, J)`.
+
+        Raises:
+            ConfigError: this measurement model cannot find a pose by itself.
+        """
+        raise ConfigError(
+            f"{type(self).__name__} cannot find the first pose by itself: pass init_angles"
+        )
+
+    def update(self, observation: Any, estimate: torch.Tensor, confidence: torch.Tensor) -> None:  # noqa: B027
+        """Adapt to the images met so far, after each frame (default: nothing).
+
+        Args:
+            observation: frame ``t`` of every video, e.g. :math:`(B, 3, H, W)`.
+            estimate: the frame's pose estimate, radians :math:`(B, A, J)`.
+            confidence: :meth:`confidence` of that estimate, :math:`(B, A)`.
+        """
+
     def posterior_mean(
         self, particles: torch.Tensor, weights: torch.Tensor, previous: torch.Tensor
     ) -> torch.Tensor:

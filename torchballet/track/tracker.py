@@ -173,6 +173,20 @@ class Tracker:
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise ConfigError(f"seed must be an int in [0, 2**63), got {seed!r}")
 
+    def _init_angles(self, init_angles: Any) -> torch.Tensor:
+        """``init_angles`` checked and shaped :math:`(B, 2, J)`."""
+        j = self.model.n_joints
+        init = as_float_tensor(init_angles, "init_angles")
+        if init.dim() == 2:
+            init = init.unsqueeze(0)
+        if init.dim() != 3 or tuple(init.shape[1:]) != (2, j):
+            raise ShapeError(
+                f"init_angles must have shape (A=2, J={j}) or (B, 2, {j}), got "
+                f"{tuple(as_float_tensor(init_angles, 'init_angles').shape)}"
+            )
+        check_finite(init, "init_angles")
+        return init
+
     def _make_dynamics(self) -> DynamicsModel[Any]:
         if not isinstance(self.dynamics, str):
             return self.dynamics
@@ -183,7 +197,7 @@ class Tracker:
     def track(
         self,
         video: Any,
-        init_angles: Any,
+        init_angles: Any = None,
         progress: bool | None = None,
         keep_history: bool = False,
     ) -> TrackResult:
@@ -195,7 +209,9 @@ class Tracker:
                 :math:`(3, H, W)` / :math:`(B, 3, H, W)`. With an angle likelihood the
                 observations are :math:`(T, A, J)` or :math:`(B, T, A, J)` instead.
             init_angles: the pose in the first frame, radians, :math:`(A, J)` (shared
-                by all videos) or :math:`(B, A, J)`.
+                by all videos) or :math:`(B, A, J)`; ``None`` asks the likelihood to
+                find it (``MeasurementModel.initial_pose``; the image likelihood
+                searches the model's learned poses).
             progress: show a tqdm bar; ``None`` shows it for 300+ frames on a terminal.
             keep_history: keep every frame's :class:`StepResult` in
                 ``TrackResult.history`` (memory grows with ``T * P``).
@@ -215,15 +231,7 @@ class Tracker:
         lik = self.likelihood
         dyn = self._make_dynamics()
         j = self.model.n_joints
-        init = as_float_tensor(init_angles, "init_angles")
-        if init.dim() == 2:
-            init = init.unsqueeze(0)
-        if init.dim() != 3 or tuple(init.shape[1:]) != (2, j):
-            raise ShapeError(
-                f"init_angles must have shape (A=2, J={j}) or (B, 2, {j}), got "
-                f"{tuple(as_float_tensor(init_angles, 'init_angles').shape)}"
-            )
-        check_finite(init, "init_angles")
+        init = None if init_angles is None else self._init_angles(init_angles)
         frames, b_video, n_frames = _frame_source(video, int(lik.observation_ndim))
         p = self.n_particles
         gen = torch.Generator().manual_seed(int(self.seed))
@@ -271,6 +279,8 @@ class Tracker:
         for t, frame in enumerate(frames):
             b = int(frame.shape[0])
             if t == 0:
+                if init is None:
+                    init = self._init_angles(lik.initial_pose(frame, self.model))
                 if b_video is not None and b != b_video:
                     raise ShapeError(f"frame batch {b} differs from video batch {b_video}")
                 if init.shape[0] == 1 and b > 1:
@@ -284,8 +294,9 @@ class Tracker:
                 state = dyn.initialize(init, p, gen)
                 lw = torch.full((b, p, 2) if per_arm else (b, p), -math.log(p))
                 log_evidence = torch.zeros(b, dtype=torch.float64)
-            elif b != init.shape[0]:
-                raise ShapeError(f"frame {t} has batch {b}, earlier frames had {init.shape[0]}")
+            elif init is None or b != init.shape[0]:
+                had = None if init is None else init.shape[0]
+                raise ShapeError(f"frame {t} has batch {b}, earlier frames had {had}")
             obs = lik.prepare(frame)
             res = condensation_step(
                 state,
@@ -302,6 +313,7 @@ class Tracker:
             particles = dyn.angles(res.state).float()
             # The likelihood knows the angles' topology (wrap, Euler branches): it
             # averages on the branch of the previous estimate.
+            assert init is not None
             prev = angles_out[-1] if angles_out else init.float()
             angles_out.append(lik.posterior_mean(particles, w, prev))
             pr = dyn.primitive_probs(res.state, w)
@@ -315,7 +327,9 @@ class Tracker:
             degen = res.degenerate
             degen_out.append(degen.any(-1) if degen.dim() == 2 else degen)
             dead = degen if degen.dim() == 2 else degen.unsqueeze(-1).expand(b, 2)
-            conf_out.append(lik.confidence(particles, w).masked_fill(dead, 0.0))
+            conf = lik.confidence(particles, w).masked_fill(dead, 0.0)
+            conf_out.append(conf)
+            lik.update(frame, angles_out[-1], conf)
             log_evidence = log_evidence + res.log_evidence.double()
             state, lw = res.next_state, res.next_log_weights
             if history is not None:
