@@ -41,7 +41,7 @@ def _to_float_frames(x: torch.Tensor) -> torch.Tensor:
 def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | None, int | None]:
     """``(iterator of (B, ...) per-frame observations, B or None, T or None)``."""
     if isinstance(video, (str, Path)):
-        from torchballet.render.io import iter_frames
+        from torchballet.data.video import iter_frames
 
         return (f.unsqueeze(0) for f in iter_frames(video)), 1, None
     if isinstance(video, np.ndarray):
