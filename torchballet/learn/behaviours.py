@@ -1,0 +1,584 @@
+"""The behaviour level: segments of a clip above the primitives (walk, punch, an exercise).
+
+A *behaviour* is a stretch of a clip in which the motion is stationary at the scale
+of a few primitives: the same moves keep coming back (a walk's arm swing, a set of
+punches, repetitions of an exercise). Behaviours are found per clip, unsupervised,
+from that clip alone:
+
+1. **Features** (:func:`behaviour_features`): every ``step_s`` seconds, over a
+   window of ``context_s`` seconds around it, the mean pose (sin and cos of the
+   angles of both arms), the root-mean-square speed of those features, and the
+   share of the window each arm spends in each primitive (the primitive
+   occupancy: the learned model's contribution). Each group is scaled to unit
+   total variance, so none dominates by its number of columns.
+2. **Kernel change points** (:func:`kernel_changepoints`): with a Gaussian kernel
+   (bandwidth by the median heuristic, :func:`rbf_gram`) the exact dynamic
+   programme of kernel change-point detection (Harchaoui and Cappe 2007; Arlot,
+   Celisse and Harchaoui, JMLR 2019) gives for every number of segments ``D`` the
+   segmentation with the least within-segment kernel scatter
+   ``sum_seg [sum_t k(t, t) - (1 / n) sum_{s,t} k(s, t)]``.
+3. **How many** (:func:`shuffle_penalty`): ``D`` minimises the scatter plus
+   ``C s(D)``, the penalty shape of Arlot et al. ``s(D) = c1 log binom(N - 1, D -
+   1) + c2 D`` with their constants ``c1 = 2``, ``c2 = 5``. The constant ``C`` is
+   calibrated on the clip itself: the smallest ``C`` for which none of 19 copies
+   of the clip with its 1-s blocks shuffled gets a boundary (a permutation test
+   at about the 5 % level; a shuffled copy keeps every move and cycle but no
+   behaviour). The shuffles are then repeated inside each behaviour found, once,
+   so that the contrasts between behaviours do not inflate the null.
+4. **Which** (:func:`cluster_segments`): segments are clustered by Ward's rule in
+   the kernel's feature space; two clusters merge while the increase of the
+   scatter stays below the price of one more segment model, ``c2 C``, so a
+   behaviour that recurs (a walk before and after a jump) gets one label, and a
+   boundary between two segments of the same cluster is dropped.
+
+Choice and why: the paper's second MDL level (words over primitive sentences)
+needs primitive sentences that repeat letter for letter; on real motion a
+behaviour's primitives vary in order and count (CMU 86_01: one sentence per
+arm, no repeated word). Kernel change points compare the *distribution* of
+poses, speeds and primitives of two stretches (a maximum-mean-discrepancy test),
+which is exactly "the same moves keep coming back". The slope heuristic
+(Birge and Massart), the usual calibration of that penalty, was tried first and
+rejected: on block-correlated motion it fits sub-behaviour detail and split
+stationary synthetic ballet clips into 8-12 behaviours.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+
+from torchballet._checks import check_finite, check_shape
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+
+__all__ = [
+    "BehaviourConfig",
+    "BehaviourResult",
+    "FEATURE_GROUPS",
+    "behaviour_features",
+    "rbf_gram",
+    "kernel_changepoints",
+    "shuffle_penalty",
+    "cluster_segments",
+    "find_behaviours",
+]
+
+#: The feature groups :func:`behaviour_features` can build.
+FEATURE_GROUPS = ("pose", "motion", "primitives")
+
+
+@dataclass(frozen=True)
+class BehaviourConfig:
+    """Options of :func:`find_behaviours`.
+
+    Attributes:
+        context_s: window of the features in seconds (about one cycle of a
+            repeated movement).
+        step_s: time step of the behaviour level in seconds (boundary resolution).
+        min_s: shortest behaviour in seconds; longer than ``context_s``, so that the
+            stretch where the windows straddle a boundary is no segment of its own.
+        max_behaviours: largest number of segments the dynamic programme considers.
+        max_points: at most this many time steps (``step_s`` grows on long clips,
+            bounding the quadratic memory of the kernel).
+        penalty_c1: weight of the ``log binom(N - 1, D - 1)`` term (Arlot et al.: 2).
+        penalty_c2: weight of the ``D`` term (Arlot et al.: 5).
+        features: feature groups, a subset of :data:`FEATURE_GROUPS`.
+        cluster: merge recurring segments into shared labels (step 4).
+        n_shuffles: block-shuffled copies that calibrate the penalty
+            (:func:`shuffle_penalty`; 19: a chance boundary survives in about 1 of
+            20 stationary stretches).
+        block_s: length of the shuffled blocks in seconds (half of ``min_s``:
+            shorter blocks would keep too little of a move, longer ones carry a
+            behaviour's identity into the shuffled copies).
+        seed: seed of the shuffles.
+        recalibrate: rounds of recalibration on the behaviours found (the null
+            then excludes the contrasts between them).
+    """
+
+    context_s: float = 0.1
+    step_s: float = 0.1
+    min_s: float = 2.0
+    max_behaviours: int = 40
+    max_points: int = 1500
+    penalty_c1: float = 2.0
+    penalty_c2: float = 5.0
+    features: tuple[str, ...] = ("pose", "primitives")
+    cluster: bool = True
+    n_shuffles: int = 19
+    block_s: float = 1.0
+    seed: int = 0
+    recalibrate: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("context_s", "step_s", "min_s", "penalty_c2"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"BehaviourConfig.{name} must be a positive number, got {v!r}")
+        if not self.penalty_c1 >= 0:
+            raise ConfigError(f"BehaviourConfig.penalty_c1 must be >= 0, got {self.penalty_c1!r}")
+        if not (isinstance(self.max_behaviours, int) and self.max_behaviours >= 1):
+            raise ConfigError(
+                f"BehaviourConfig.max_behaviours must be an int >= 1, got {self.max_behaviours!r}"
+            )
+        if not (isinstance(self.max_points, int) and self.max_points >= 10):
+            raise ConfigError(
+                f"BehaviourConfig.max_points must be an int >= 10, got {self.max_points!r}"
+            )
+        if not (isinstance(self.block_s, (int, float)) and self.block_s > 0):
+            raise ConfigError(f"BehaviourConfig.block_s must be positive, got {self.block_s!r}")
+        for name in ("n_shuffles", "recalibrate"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (1 if name == "n_shuffles" else 0)):
+                raise ConfigError(f"BehaviourConfig.{name} must be a non-negative int, got {v!r}")
+        bad = [f for f in self.features if f not in FEATURE_GROUPS]
+        if bad or not self.features:
+            raise ConfigError(
+                f"BehaviourConfig.features must be a non-empty subset of {list(FEATURE_GROUPS)}, "
+                f"got {list(self.features)!r}"
+            )
+
+
+@dataclass(frozen=True)
+class BehaviourResult:
+    """Behaviours of one clip.
+
+    Attributes:
+        segments: ``(start, end, label)`` covering ``[0, T)`` in frames, end
+            exclusive; recurring behaviours share their label.
+        clusters: per segment its cluster index (labels are per cluster).
+        step: frames per time step of the behaviour level.
+        scatter: the least within-segment scatter for ``D = 1, 2, ...`` segments.
+        n_selected: ``D`` chosen by the penalised criterion (before clustering).
+        penalty: the constant ``C`` of the penalty (:func:`shuffle_penalty`).
+    """
+
+    segments: list[tuple[int, int, str]]
+    clusters: list[int]
+    step: int
+    scatter: list[float]
+    n_selected: int
+    penalty: float
+
+
+def _window_mean(z: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
+    c = torch.cat([torch.zeros(1, z.shape[1], dtype=z.dtype), z.cumsum(0)])
+    return (c[hi] - c[lo]) / (hi - lo).to(z.dtype)[:, None]
+
+
+def behaviour_features(
+    angles: torch.Tensor,
+    arm_segments: Sequence[Sequence[tuple[int, int, int]]],
+    n_primitives: int,
+    fps: float,
+    *,
+    context_s: float = 1.0,
+    step: int = 3,
+    features: Sequence[str] = FEATURE_GROUPS,
+) -> torch.Tensor:
+    """Windowed features of the behaviour level, one row per time step.
+
+    Args:
+        angles: joint angles of the clip, shape :math:`(T, A, J)` (radians).
+        arm_segments: per arm its primitive segments ``(start, end, k)`` covering
+            ``[0, T)``; may be empty when ``"primitives"`` is not among ``features``.
+        n_primitives: ``K``.
+        fps: frame rate.
+        context_s: window length in seconds (centred on each step).
+        step: frames per time step; row ``n`` describes the frames around
+            ``n * step + step // 2``.
+        features: groups from :data:`FEATURE_GROUPS`.
+
+    Returns:
+        float64 features of shape :math:`(N, F)`, ``N = ceil(T / step)``; every
+        group scaled to unit total variance (a constant group stays 0).
+
+    Raises:
+        ShapeError: ``angles`` is not ``(T, A, J)`` or a segment leaves the clip.
+
+    Example:
+        >>> x = torch.zeros(100, 2, 4)
+        >>> segs = [[(0, 100, 0)], [(0, 50, 0), (50, 100, 1)]]
+        >>> behaviour_features(x, segs, 2, 25.0, step=5).shape
+        torch.Size([20, 36])
+    """
+    check_shape(angles, ("T", "A", "J"), "angles")
+    t_n = int(angles.shape[0])
+    x = angles.detach().to(torch.float64).reshape(t_n, -1)
+    f = torch.cat([x.sin(), x.cos()], dim=1)
+    centre = torch.arange(step // 2, t_n, step) if t_n > step // 2 else torch.zeros(1).long()
+    half = max(1, round(context_s * fps / 2))
+    lo = (centre - half).clamp(min=0)
+    hi = (centre + half + 1).clamp(max=t_n)
+    groups: list[torch.Tensor] = []
+    if "pose" in features:
+        groups.append(_window_mean(f, lo, hi))
+    if "motion" in features:
+        v = torch.zeros_like(f)
+        v[1:] = (f[1:] - f[:-1]) * fps
+        groups.append(_window_mean(v * v, lo, hi).sqrt())
+    if "primitives" in features:
+        occ = torch.zeros(t_n, len(arm_segments) * n_primitives, dtype=torch.float64)
+        for a, segs in enumerate(arm_segments):  # a handful of arms, few segments each
+            for s, e, k in segs:
+                if not (0 <= s < e <= t_n and 0 <= k < n_primitives):
+                    raise ShapeError(
+                        f"arm {a}: segment {(s, e, k)} is outside T={t_n} frames or "
+                        f"K={n_primitives} primitives"
+                    )
+                occ[s:e, a * n_primitives + k] = 1.0
+        groups.append(_window_mean(occ, lo, hi))
+    scaled = [g / g.var(0, unbiased=False).sum().clamp(min=1e-12).sqrt() for g in groups]
+    return torch.cat(scaled, dim=1)
+
+
+def rbf_gram(features: torch.Tensor) -> torch.Tensor:
+    """Gaussian kernel matrix with the median heuristic bandwidth.
+
+    ``k(s, t) = exp(-||f_s - f_t||^2 / h)`` with ``h`` the median squared distance
+    between distinct rows (1 when all rows coincide).
+
+    Args:
+        features: shape :math:`(N, F)`.
+
+    Returns:
+        float64 Gram matrix of shape :math:`(N, N)`, ones on the diagonal.
+
+    Example:
+        >>> rbf_gram(torch.randn(5, 3)).shape
+        torch.Size([5, 5])
+    """
+    f = features.to(torch.float64)
+    d2 = torch.cdist(f, f).square()
+    n = f.shape[0]
+    iu = torch.triu_indices(n, n, 1)
+    off = d2[iu[0], iu[1]]
+    h = float(off.median()) if off.numel() else 1.0
+    return torch.exp(-d2 / (h if h > 1e-12 else 1.0))
+
+
+def kernel_changepoints(
+    gram: torch.Tensor, max_segments: int, min_size: int = 1
+) -> tuple[torch.Tensor, list[list[int]]]:
+    """Exact kernel change-point detection for every number of segments.
+
+    Dynamic programming over the segment cost
+    ``c(s, e) = sum_{s<=t<e} k(t, t) - (1 / (e - s)) sum_{s<=u,t<e} k(u, t)``
+    (all ``c(s, e)`` at once from the 2-D cumulative sum of the Gram matrix).
+
+    Args:
+        gram: kernel matrix, shape :math:`(N, N)`, symmetric.
+        max_segments: the largest ``D``; reduced to ``N // min_size``.
+        min_size: shortest segment in steps.
+
+    Returns:
+        ``(scatter, boundaries)``: ``scatter[D - 1]`` the least total cost with
+        ``D`` segments, float64 of shape :math:`(D_{max},)` (non-increasing);
+        ``boundaries[D - 1]`` its ``D - 1`` interior boundaries (step indices,
+        increasing).
+
+    Raises:
+        ShapeError: ``gram`` is not square.
+        ConfigError: ``max_segments`` or ``min_size`` below 1.
+
+    Example:
+        >>> f = torch.cat([torch.zeros(10, 1), torch.ones(10, 1)])
+        >>> scatter, bounds = kernel_changepoints(rbf_gram(f + 0.01 * torch.randn(20, 1)), 3)
+        >>> bounds[1]
+        [10]
+    """
+    if gram.dim() != 2 or gram.shape[0] != gram.shape[1]:
+        raise ShapeError(f"gram must be a square (N, N) matrix, got {tuple(gram.shape)}")
+    if max_segments < 1 or min_size < 1:
+        raise ConfigError(f"max_segments and min_size must be >= 1, got {max_segments}, {min_size}")
+    g = gram.to(torch.float64)
+    n = int(g.shape[0])
+    d_max = max(1, min(max_segments, n // min_size))
+    cum = torch.zeros(n + 1, n + 1, dtype=torch.float64)
+    cum[1:, 1:] = g.cumsum(0).cumsum(1)
+    diag = torch.cat([torch.zeros(1, dtype=torch.float64), g.diagonal().cumsum(0)])
+    idx = torch.arange(n + 1)
+    length = idx[None, :] - idx[:, None]  # e - s
+    block = cum.diagonal()[None, :] - 2.0 * cum + cum.diagonal()[:, None]
+    cost = (diag[None, :] - diag[:, None]) - block / length.clamp(min=1)
+    cost = torch.where(length >= min_size, cost, torch.full_like(cost, math.inf))
+    best = torch.full((d_max + 1, n + 1), math.inf, dtype=torch.float64)
+    arg = torch.zeros(d_max + 1, n + 1, dtype=torch.long)
+    best[1] = cost[0]
+    for d in range(2, d_max + 1):  # a loop over the number of segments
+        total = best[d - 1][:, None] + cost
+        best[d], arg[d] = total.min(dim=0)
+    scatter = best[1:, n].clone()
+    bounds: list[list[int]] = []
+    arg_l = arg.tolist()
+    for d in range(1, d_max + 1):
+        out: list[int] = []
+        e = n
+        for dd in range(d, 1, -1):
+            e = arg_l[dd][e]
+            out.append(e)
+        bounds.append(sorted(out))
+    # numerical safety: more segments never cost more
+    scatter = torch.cummin(scatter, dim=0).values
+    return scatter, bounds
+
+
+def _log_binom(n: int, k: torch.Tensor) -> torch.Tensor:
+    k = k.to(torch.float64)
+    return torch.lgamma(torch.tensor(n + 1.0)) - torch.lgamma(k + 1) - torch.lgamma(n - k + 1)
+
+
+def _shape(d: torch.Tensor, n: int, c1: float, c2: float) -> torch.Tensor:
+    return c1 * _log_binom(n - 1, d - 1) + c2 * d.to(torch.float64)
+
+
+def shuffle_penalty(
+    gram: torch.Tensor,
+    max_segments: int,
+    min_size: int,
+    *,
+    c1: float = 2.0,
+    c2: float = 5.0,
+    n_shuffles: int = 5,
+    seed: int = 0,
+    edges: Sequence[int] | None = None,
+    block: int | None = None,
+) -> float:
+    """Penalty constant that finds no change point in block-shuffled copies.
+
+    The time steps are cut into blocks of ``block`` steps (shorter than a
+    behaviour) and the blocks put in random order: what is inside a block
+    (sub-behaviour detail: a move, a cycle) survives, any behaviour-scale
+    structure does not. ``C`` is the smallest constant for which the penalised
+    criterion ``scatter(D) + C s(D)`` picks ``D = 1`` on every shuffled copy.
+    With ``edges`` each segment is shuffled and tested on its own (the null is
+    then "stationary inside each segment", free of the contrasts between them).
+
+    Args:
+        gram: kernel matrix, shape :math:`(N, N)`.
+        max_segments: largest ``D`` tried.
+        min_size: shortest segment, in steps.
+        c1: weight of the log-binomial term of the penalty shape ``s(D)``.
+        c2: weight of its linear term.
+        n_shuffles: shuffled copies (the largest constant over them is kept).
+        seed: seed of the shuffles' ``torch.Generator``.
+        edges: optional segment edges ``0 < ... < N`` (step indices).
+        block: block length in steps; ``None`` uses ``min_size``.
+
+    Returns:
+        The constant ``C >= 0``.
+    """
+    n = int(gram.shape[0])
+    spans = [(0, n)] if edges is None else list(zip(list(edges)[:-1], list(edges)[1:]))
+    gen = torch.Generator().manual_seed(seed)
+    best = 0.0
+    for lo, hi in spans:  # a few segments
+        m = hi - lo
+        d_max = min(max_segments, m // min_size)
+        if d_max < 2:
+            continue
+        blk = block or min_size
+        n_blocks = math.ceil(m / blk)
+        d = torch.arange(1, d_max + 1)
+        shape = _shape(d, m, c1, c2)
+        sub = gram[lo:hi, lo:hi]
+        for _ in range(n_shuffles):  # a handful of copies
+            order = torch.randperm(n_blocks, generator=gen).tolist()
+            perm = torch.cat([torch.arange(b * blk, min((b + 1) * blk, m)) for b in order])
+            sc, _ = kernel_changepoints(sub[perm][:, perm], d_max, min_size)
+            k = int(sc.shape[0])
+            gain = (sc[0] - sc[1:]) / (shape[1:k] - shape[0])
+            if gain.numel():
+                best = max(best, float(gain.max()))
+    return best
+
+
+def _select(scatter: torch.Tensor, n: int, c1: float, c2: float, c: float) -> int:
+    d = torch.arange(1, scatter.shape[0] + 1)
+    return int(torch.argmin(scatter.to(torch.float64) + c * _shape(d, n, c1, c2))) + 1
+
+
+def cluster_segments(gram: torch.Tensor, edges: Sequence[int], penalty: float) -> list[int]:
+    """Ward clustering of segments in the kernel feature space.
+
+    Merging clusters ``a`` and ``b`` raises the scatter by
+    ``n_a n_b / (n_a + n_b) * MMD^2(a, b)``; the cheapest merge is made while that
+    rise is at most ``penalty`` (the price of one more segment model).
+
+    Args:
+        gram: kernel matrix, shape :math:`(N, N)`.
+        edges: segment edges ``0 = e_0 < e_1 < ... < e_S = N`` (step indices).
+        penalty: largest scatter rise a merge may cost.
+
+    Returns:
+        Per segment its cluster index, numbered by first appearance.
+
+    Example:
+        >>> f = torch.cat([torch.zeros(5, 1), torch.ones(5, 1), torch.zeros(5, 1)])
+        >>> cluster_segments(rbf_gram(f), [0, 5, 10, 15], penalty=1.0)
+        [0, 1, 0]
+    """
+    g = gram.to(torch.float64)
+    e = torch.as_tensor(list(edges))
+    s_n = int(e.numel()) - 1
+    which = torch.repeat_interleave(torch.arange(s_n), e[1:] - e[:-1])
+    z = torch.zeros(s_n, g.shape[0], dtype=torch.float64)
+    z[which, torch.arange(g.shape[0])] = 1.0
+    sums = z @ g @ z.T  # (S, S) block sums
+    sizes = z.sum(1)
+    member = torch.eye(s_n, dtype=torch.float64)  # (clusters, segments)
+    while member.shape[0] > 1:
+        n_c = member @ sizes
+        b = member @ sums @ member.T
+        within = b.diagonal() / n_c.square()
+        mmd = within[:, None] + within[None, :] - 2.0 * b / (n_c[:, None] * n_c[None, :])
+        rise = n_c[:, None] * n_c[None, :] / (n_c[:, None] + n_c[None, :]) * mmd
+        rise.fill_diagonal_(math.inf)
+        flat = int(torch.argmin(rise))
+        i, j = divmod(flat, member.shape[0])
+        if float(rise[i, j]) > penalty:
+            break
+        i, j = min(i, j), max(i, j)
+        member[i] += member[j]
+        member = torch.cat([member[:j], member[j + 1 :]])
+    raw = member.argmax(0).tolist()
+    order: dict[int, int] = {}
+    return [order.setdefault(c, len(order)) for c in raw]
+
+
+def find_behaviours(
+    angles: torch.Tensor,
+    arm_segments: Sequence[Sequence[tuple[int, int, int]]],
+    n_primitives: int,
+    fps: float,
+    *,
+    config: BehaviourConfig | None = None,
+    namer: Callable[[torch.Tensor], str] | None = None,
+) -> BehaviourResult:
+    """Behaviours of one clip (module docstring): features, change points, clusters.
+
+    Args:
+        angles: joint angles of the clip, shape :math:`(T, A, J)`.
+        arm_segments: per arm its primitive segments ``(start, end, k)`` covering
+            ``[0, T)`` (e.g. ``model.segments[2 c]`` and ``[2 c + 1]``).
+        n_primitives: ``K``.
+        fps: frame rate of the clip.
+        config: options; defaults when ``None``.
+        namer: optional callable ``(occupancy (A, K)) -> str`` giving a cluster's
+            label from the share of its frames each arm spends in each primitive;
+            ``None`` labels ``"behaviour 1"``, ``"behaviour 2"``, ...
+
+    Returns:
+        :class:`BehaviourResult`.
+
+    Raises:
+        ShapeError: bad ``angles`` or segments.
+        ValueRangeError: NaN/inf angles (names the frame) or a non-positive ``fps``.
+
+    Example:
+        >>> t = torch.arange(300.0)
+        >>> x = torch.zeros(300, 2, 4)
+        >>> x[:150, :, 0] = 0.5 * torch.sin(t[:150] / 2)[:, None]  # a fast swing, then
+        >>> x[150:, :, 3] = 1.0 + 0.3 * torch.sin(t[150:] / 5)[:, None]  # a slow bend
+        >>> res = find_behaviours(x, [[(0, 300, 0)]] * 2, 1, 25.0)
+        >>> [s for s, _, _ in res.segments]
+        [0, 150]
+    """
+    cfg = config or BehaviourConfig()
+    check_shape(angles, ("T", "A", "J"), "angles")
+    check_finite(angles, "angles", frame_dim=0)
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise ValueRangeError(f"fps must be a positive number, got {fps!r}")
+    t_n = int(angles.shape[0])
+    step = max(1, round(cfg.step_s * fps), math.ceil(t_n / cfg.max_points))
+    feats = behaviour_features(
+        angles,
+        arm_segments,
+        n_primitives,
+        fps,
+        context_s=cfg.context_s,
+        step=step,
+        features=cfg.features,
+    )
+    n = int(feats.shape[0])
+    gram = rbf_gram(feats)
+    min_size = max(1, math.ceil(cfg.min_s * fps / step))
+    d_max = min(cfg.max_behaviours, n // min_size)
+    block = max(1, round(cfg.block_s * fps / step))
+    scatter, bounds = kernel_changepoints(gram, d_max, min_size)
+    c = shuffle_penalty(
+        gram,
+        d_max,
+        min_size,
+        c1=cfg.penalty_c1,
+        c2=cfg.penalty_c2,
+        n_shuffles=cfg.n_shuffles,
+        seed=cfg.seed,
+        block=block,
+    )
+    d_sel = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c)
+    for _ in range(cfg.recalibrate):  # the null inside the behaviours found so far
+        edges = [0, *bounds[d_sel - 1], n]
+        c = shuffle_penalty(
+            gram,
+            d_max,
+            min_size,
+            c1=cfg.penalty_c1,
+            c2=cfg.penalty_c2,
+            n_shuffles=cfg.n_shuffles,
+            seed=cfg.seed,
+            edges=edges,
+            block=block,
+        )
+        d_new = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c)
+        if d_new == d_sel:
+            break
+        d_sel = d_new
+    edges = [0, *bounds[d_sel - 1], n]
+    clusters = (
+        cluster_segments(gram, edges, cfg.penalty_c2 * c)
+        if cfg.cluster and len(edges) > 2
+        else list(range(len(edges) - 1))
+    )
+    # adjacent segments of one cluster are one behaviour
+    keep = [0] + [i for i in range(1, len(edges) - 1) if clusters[i] != clusters[i - 1]]
+    starts = [min(edges[i] * step, t_n) for i in keep]
+    seg_cl = [clusters[i] for i in keep]
+    ends = starts[1:] + [t_n]
+    labels = _labels(seg_cl, starts, ends, arm_segments, n_primitives, namer)
+    return BehaviourResult(
+        segments=[(s, e, labels[k]) for s, e, k in zip(starts, ends, seg_cl)],
+        clusters=seg_cl,
+        step=step,
+        scatter=scatter.tolist(),
+        n_selected=d_sel,
+        penalty=c,
+    )
+
+
+def _labels(
+    clusters: list[int],
+    starts: list[int],
+    ends: list[int],
+    arm_segments: Sequence[Sequence[tuple[int, int, int]]],
+    n_primitives: int,
+    namer: Callable[[torch.Tensor], str] | None,
+) -> dict[int, str]:
+    """A readable label per cluster, unique (numbered where two would read the same)."""
+    n_cl = max(clusters) + 1
+    if namer is None:
+        return {k: f"behaviour {k + 1}" for k in range(n_cl)}
+    occ = torch.zeros(n_cl, max(1, len(arm_segments)), n_primitives, dtype=torch.float64)
+    for k, s, e in zip(clusters, starts, ends):
+        for a, segs in enumerate(arm_segments):
+            for s0, e0, p in segs:
+                overlap = min(e, e0) - max(s, s0)
+                if overlap > 0:
+                    occ[k, a, p] += overlap
+    occ = occ / occ.sum(-1, keepdim=True).clamp(min=1.0)
+    names = [str(namer(occ[k])) for k in range(n_cl)]
+    out: dict[int, str] = {}
+    for k, nm in enumerate(names):
+        out[k] = nm if names.count(nm) == 1 else f"{nm} ({names[: k + 1].count(nm)})"
+    return out
