@@ -26,7 +26,9 @@ from torchballet.errors import ConfigError
 __all__ = [
     "LIMB_NAMES",
     "LimbProjection",
+    "limb_axes",
     "limb_radii",
+    "limb_silhouettes",
     "project_limbs",
     "torso_lines",
 ]
@@ -66,7 +68,10 @@ def limb_radii(body: ArmBody, dtype: torch.dtype = torch.float32) -> torch.Tenso
 
 
 def _unit_grid(
-    blocks_along: int, blocks_across: int, samples_along: int, samples_across: int,
+    blocks_along: int,
+    blocks_across: int,
+    samples_along: int,
+    samples_across: int,
     dtype: torch.dtype,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Limb-local sample coordinates ``t`` in (0, 1) along, ``s`` in (-1, 1) across.
@@ -112,6 +117,72 @@ def _constants(
     )
 
 
+def limb_axes(angles: torch.Tensor, body: ArmBody, camera: Camera) -> torch.Tensor:
+    """Projected bone axes of the four limbs, start and end point in pixels.
+
+    Args:
+        angles: joint angles in radians with shape :math:`(..., A=2, J=4)`.
+        body: the body model.
+        camera: the camera.
+
+    Returns:
+        shape :math:`(..., 4, 2, 2)` (limb, end, uv), limbs arm-major.
+    """
+    joints = project_points(forward_kinematics(angles, body), camera)  # (..., 2, 3, 2)
+    # Limbs arm-major: (shoulder, elbow), (elbow, wrist) for each arm.
+    starts = joints[..., :2, :]  # (..., 2, 2, 2)
+    ends = joints[..., 1:, :]
+    return torch.stack([starts, ends], dim=-2).reshape(*angles.shape[:-2], 4, 2, 2)
+
+
+def _normals(vec: torch.Tensor, len2: torch.Tensor) -> torch.Tensor:
+    """Left-hand unit image normals ``(..., 4, 2)`` of axis vectors (guarded end-on)."""
+    direction = vec / torch.sqrt(len2 + _EPS_LEN2)
+    return torch.stack([-direction[..., 1], direction[..., 0]], dim=-1)
+
+
+def _offset_sides(
+    axes: torch.Tensor, normal: torch.Tensor, side_offset: torch.Tensor
+) -> torch.Tensor:
+    """``(..., 4, side, end, uv)``: axis end + side * radius(end) * normal."""
+    return axes.unsqueeze(-3) + side_offset * normal[..., None, None, :]
+
+
+def limb_silhouettes(
+    angles: torch.Tensor, body: ArmBody, camera: Camera, radius_scale: float = 1.0
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The silhouette lines of the four truncated-cylinder limbs (sec. 3.2).
+
+    Under the scaled orthographic camera a cylinder's silhouette lines are its
+    projected axis offset by ``+- radius * scale`` along the image normal; the same
+    lines as :attr:`LimbProjection.boundaries`.
+
+    Args:
+        angles: joint angles in radians with shape :math:`(..., A=2, J=4)`.
+        body: the body model.
+        camera: the camera.
+        radius_scale: factor on the radii (a thicker-drawn figure).
+
+    Returns:
+        ``(axes, lines, radii)``: axes :math:`(..., 4, 2, 2)` (limb, end, uv), lines
+        :math:`(..., 4, 2, 2, 2)` (limb, side, end, uv; side 0 along the left-hand
+        normal) and the radii in pixels :math:`(4, 2)` (limb, end).
+
+    Example:
+        >>> cam = Camera.fit_to_image(ArmBody(), 240, 320)
+        >>> limb_silhouettes(torch.zeros(3, 2, 4), ArmBody(), cam)[1].shape
+        torch.Size([3, 4, 2, 2, 2])
+    """
+    check_shape(angles, ("...", 2, 4), "angles")
+    axes = limb_axes(angles, body, camera)
+    vec = axes[..., 1, :] - axes[..., 0, :]
+    normal = _normals(vec, (vec * vec).sum(-1, keepdim=True))
+    radii = limb_radii(body, angles.dtype) * (camera.scale * radius_scale)  # (4, 2)
+    sides = torch.tensor([1.0, -1.0], dtype=angles.dtype).reshape(1, 2, 1, 1)
+    side_offset = (sides * radii.reshape(4, 1, 2, 1)).to(angles.device)
+    return axes, _offset_sides(axes, normal, side_offset), radii
+
+
 def project_limbs(
     angles: torch.Tensor,
     body: ArmBody,
@@ -151,22 +222,14 @@ def project_limbs(
             f"{(blocks_along, blocks_across, samples_along, samples_across)}"
         )
     dtype, dev = angles.dtype, angles.device
-    joints = project_points(forward_kinematics(angles, body), camera)  # (..., 2, 3, 2)
-    # Limbs arm-major: (shoulder, elbow), (elbow, wrist) for each arm.
-    starts = joints[..., :2, :]  # (..., 2, 2, 2)
-    ends = joints[..., 1:, :]
-    lead = angles.shape[:-2]
-    axes = torch.stack([starts, ends], dim=-2).reshape(*lead, 4, 2, 2)
+    axes = limb_axes(angles, body, camera)
     vec = axes[..., 1, :] - axes[..., 0, :]  # (..., 4, 2)
     len2 = (vec * vec).sum(-1, keepdim=True)
-    length = torch.sqrt(len2 + _EPS_LEN2)
-    direction = vec / length
-    normal = torch.stack([-direction[..., 1], direction[..., 0]], dim=-1)  # (..., 4, 2)
+    normal = _normals(vec, len2)
     grid = (blocks_along, blocks_across, samples_along, samples_across)
     full, side_offset, coef = _constants(body, camera, grid, dtype, dev)
     ratio = (torch.sqrt(len2.squeeze(-1) + _EPS_LEN2) / full).clamp(0.0, 1.0)
-    # (..., 4, side, end, uv): axis end + side * radius(end) * normal.
-    boundaries = axes.unsqueeze(-3) + side_offset * normal[..., None, None, :]
+    boundaries = _offset_sides(axes, normal, side_offset)
     # sample = start + t * vec + s * r(t) * normal, as one contraction over the basis
     basis = torch.stack([axes[..., 0, :], vec, normal], dim=-2)  # (..., 4, 3, 2)
     samples = torch.einsum("lkmc,...lcu->...lkmu", coef, basis)

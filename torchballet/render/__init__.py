@@ -1,17 +1,22 @@
-"""Synthetic dancer video, video files, and overlays."""
+"""Drawing only: the synthetic dancer video, overlays, and writing video files.
 
-from torchballet.render.io import iter_frames, read_video, write_video
+Reading video lives in :mod:`torchballet.data.video`.
+"""
+
+from torchballet.render.backgrounds import render_background
+from torchballet.render.io import write_video
 from torchballet.render.overlay import draw_overlay, limb_outlines, side_by_side, top_view
-from torchballet.render.video import STYLES, RenderStyle, render_background, render_video
+from torchballet.render.styles import STYLES, Material, RenderStyle, get_style
+from torchballet.render.video import render_video
 
 __all__ = [
     "render_video",
     "render_background",
     "RenderStyle",
+    "Material",
     "STYLES",
+    "get_style",
     "write_video",
-    "read_video",
-    "iter_frames",
     "draw_overlay",
     "top_view",
     "side_by_side",

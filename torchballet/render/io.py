@@ -1,14 +1,12 @@
-"""Video files in and out: mp4/avi through OpenCV, and folders of images.
+"""Writing video files: mp4/avi through OpenCV, and folders of PNG images.
 
-Frames are float RGB in [0, 1] with shape ``(T, 3, H, W)`` (one frame ``(3, H, W)``);
-on disk they are 8-bit. :func:`iter_frames` reads one frame at a time so long videos
-need not fit in memory; :func:`read_video` stacks them.
+Frames are float RGB in [0, 1] with shape ``(T, 3, H, W)``; on disk they are 8-bit.
+Reading is :mod:`torchballet.data.video`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -16,36 +14,29 @@ import numpy as np
 import torch
 
 from torchballet._checks import check_finite, check_shape
-from torchballet.errors import ConfigError, ParseError, ShapeError
 
-__all__ = ["write_video", "read_video", "iter_frames", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES"]
+# Transition only: reading moved to torchballet.data.video; iter_frames, read_video,
+# IMAGE_SUFFIXES and DEFAULT_FOLDER_FPS stay importable from here until
+# track/tracker.py, commands/_video.py and tests/robustness import them from there.
+from torchballet.data.video import (  # noqa: F401
+    DEFAULT_FOLDER_FPS,
+    IMAGE_SUFFIXES,
+    image_files,
+    iter_frames,
+    read_video,
+)
+from torchballet.errors import ConfigError, ShapeError
 
-#: File suffixes read and written as video containers, with the writer's codec.
+__all__ = ["write_video", "VIDEO_SUFFIXES"]
+
+#: File suffixes written as video containers, with the writer's codec.
 VIDEO_SUFFIXES: dict[str, str] = {".mp4": "mp4v", ".avi": "MJPG"}
-#: File suffixes read as single images (and written by :func:`write_video` to folders).
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
-#: Frame rate returned for folders of images and single images, which store none.
-DEFAULT_FOLDER_FPS = 25.0
 
 
 def _to_bgr_u8(frame: torch.Tensor) -> np.ndarray:
     """``(3, H, W)`` float RGB in [0, 1] -> ``(H, W, 3)`` uint8 BGR (rounded)."""
     arr = (frame.detach().cpu().float().clamp(0, 1) * 255.0 + 0.5).to(torch.uint8)
     return np.ascontiguousarray(arr.permute(1, 2, 0).numpy()[:, :, ::-1])
-
-
-def _from_bgr_u8(img: np.ndarray) -> torch.Tensor:
-    """``(H, W, 3)`` uint8 BGR (or ``(H, W)`` grey) -> ``(3, H, W)`` float32 RGB in [0, 1]."""
-    if img.ndim == 2:
-        img = np.stack([img, img, img], axis=-1)
-    if img.shape[2] == 4:
-        img = img[:, :, :3]
-    if img.dtype == np.uint16:
-        scale = 65535.0
-    else:
-        scale = 255.0
-    rgb = np.ascontiguousarray(img[:, :, ::-1])
-    return torch.from_numpy(rgb.astype(np.float32) / scale).permute(2, 0, 1).contiguous()
 
 
 def write_video(
@@ -76,6 +67,7 @@ def write_video(
         >>> import tempfile, os
         >>> d = tempfile.mkdtemp()
         >>> p = write_video(os.path.join(d, "x.avi"), torch.rand(3, 3, 32, 48), fps=10)
+        >>> from torchballet.data.video import read_video
         >>> read_video(p)[0].shape
         torch.Size([3, 3, 32, 48])
     """
@@ -118,7 +110,7 @@ def _write_folder(path: Path, frames: torch.Tensor, overwrite: bool) -> Path:
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{path} exists and is not a folder")
     path.mkdir(parents=True, exist_ok=True)
-    existing = _image_files(path)
+    existing = image_files(path)
     if existing and not overwrite:
         raise ConfigError(
             f"{path} already holds {len(existing)} image(s); pass overwrite=True to replace them"
@@ -130,113 +122,3 @@ def _write_folder(path: Path, frames: torch.Tensor, overwrite: bool) -> Path:
         if not cv2.imwrite(str(f), _to_bgr_u8(frames[t])):
             raise ConfigError(f"{f}: OpenCV could not write the image")
     return path
-
-
-def _image_files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
-
-
-def _frames_from_folder(files: list[Path]) -> Iterator[torch.Tensor]:
-    size: tuple[int, int] | None = None
-    first = files[0]
-    for f in files:
-        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise ParseError("OpenCV could not read this image", path=str(f))
-        frame = _from_bgr_u8(img)
-        hw = (int(frame.shape[1]), int(frame.shape[2]))
-        if size is None:
-            size = hw
-        elif hw != size:
-            raise ParseError(
-                f"image is {hw[0]}x{hw[1]} (HxW) but the first image {first.name} is "
-                f"{size[0]}x{size[1]}; all frames of a folder must have one size",
-                path=str(f),
-            )
-        yield frame
-
-
-def _frames_from_video(cap: cv2.VideoCapture, path: Path) -> Iterator[torch.Tensor]:
-    try:
-        n = 0
-        while True:
-            ok, img = cap.read()
-            if not ok:
-                break
-            n += 1
-            yield _from_bgr_u8(img)
-        if n == 0:
-            raise ParseError("no frame could be decoded from this video", path=str(path))
-    finally:
-        cap.release()
-
-
-def _open(path: str | Path) -> tuple[Iterator[torch.Tensor], float]:
-    """Check the source eagerly, then return a lazy frame iterator and the fps."""
-    path = Path(path)
-    if not path.exists():
-        raise ParseError("no such file or folder", path=str(path))
-    if path.is_dir():
-        files = _image_files(path)
-        if not files:
-            raise ParseError(
-                f"the folder holds no images (looked for {', '.join(IMAGE_SUFFIXES)})",
-                path=str(path),
-            )
-        return _frames_from_folder(files), DEFAULT_FOLDER_FPS
-    if path.suffix.lower() in IMAGE_SUFFIXES:
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise ParseError("OpenCV could not read this image", path=str(path))
-        return iter([_from_bgr_u8(img)]), DEFAULT_FOLDER_FPS
-    cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        cap.release()
-        raise ParseError(
-            "OpenCV could not open this video (not a video, or an unknown codec)", path=str(path)
-        )
-    fps = float(cap.get(cv2.CAP_PROP_FPS))
-    if not (math.isfinite(fps) and fps > 0):
-        fps = DEFAULT_FOLDER_FPS
-    return _frames_from_video(cap, path), fps
-
-
-def iter_frames(path: str | Path) -> Iterator[torch.Tensor]:
-    """Iterate over the frames of a video file, a folder of images or one image, one at a time.
-
-    Args:
-        path: an ``.mp4``/``.avi`` (or other OpenCV-readable) video, a folder of
-            ``png``/``jpg`` images read in sorted name order, or a single image.
-
-    Returns:
-        an iterator of float32 RGB frames in [0, 1], each of shape :math:`(3, H, W)`.
-
-    Raises:
-        ParseError: at the call for a missing path, an unopenable file or an empty
-            folder; while iterating for a video with no decodable frame or a folder
-            image that is unreadable or differs in size from the first (names the file).
-    """
-    frames, _ = _open(path)
-    return frames
-
-
-def read_video(path: str | Path) -> tuple[torch.Tensor, float]:
-    """Read a whole video file, folder of images or single image.
-
-    Args:
-        path: see :func:`iter_frames`.
-
-    Returns:
-        ``(frames, fps)``: float32 RGB in [0, 1] with shape :math:`(T, 3, H, W)`, and
-        the file's frame rate (``DEFAULT_FOLDER_FPS`` for folders, images, and files
-        that store none).
-
-    Raises:
-        ParseError: as :func:`iter_frames`.
-    """
-    frames, fps = _open(path)
-    out = list(frames)
-    if not out:  # pragma: no cover - the readers raise before this
-        raise ParseError("no frames", path=str(path))
-    return torch.stack(out), fps
-

@@ -15,6 +15,7 @@ import torch
 from torchballet._checks import as_float_tensor, check_finite, check_shape
 from torchballet.body.camera import Camera, project_points
 from torchballet.body.kinematics import ArmBody, forward_kinematics
+from torchballet.body.projection import limb_silhouettes
 from torchballet.errors import ConfigError, ShapeError
 
 __all__ = ["draw_overlay", "top_view", "side_by_side", "limb_outlines"]
@@ -50,9 +51,9 @@ def limb_outlines(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The projected truncated-cylinder outlines of the four arm limbs.
 
-    Under the scaled orthographic camera a cylinder's silhouette lines are its
-    projected axis offset by ``+-radius * scale`` perpendicular to it in the image.
-    Limbs are ordered right upper arm, right forearm, left upper arm, left forearm.
+    The lines of :func:`~torchballet.body.projection.limb_silhouettes` (the ones the
+    likelihood scores), limbs ordered right upper arm, right forearm, left upper
+    arm, left forearm.
 
     Args:
         angles: radians with shape :math:`(..., A=2, J=4)`.
@@ -71,24 +72,7 @@ def limb_outlines(
         >>> lines.shape
         torch.Size([3, 4, 2, 2, 2])
     """
-    check_shape(angles, ("...", 2, 4), "angles")
-    kp = project_points(forward_kinematics(angles, body), camera)  # (..., 2, 3, 2)
-    axes = torch.stack([kp[..., :2, :], kp[..., 1:, :]], dim=-3)  # (..., 2, 2limb, 2end, 2)
-    axes = axes.reshape(*kp.shape[:-3], 4, 2, 2)
-    r = torch.tensor(
-        [
-            [body.upper_arm_radius, body.upper_arm_radius_end],
-            [body.forearm_radius, body.forearm_radius_end],
-        ]
-        * 2,
-        dtype=angles.dtype,
-    ) * (camera.scale * thickness_scale)
-    d = axes[..., 1, :] - axes[..., 0, :]
-    n = torch.stack([-d[..., 1], d[..., 0]], dim=-1)
-    n = n / n.norm(dim=-1, keepdim=True).clamp_min(1e-9)  # (..., 4, 2)
-    off = n.unsqueeze(-2) * r.unsqueeze(-1)  # (..., 4, 2end, 2)
-    lines = torch.stack([axes + off, axes - off], dim=-3)  # (..., 4, 2side, 2end, 2)
-    return axes, lines, r
+    return limb_silhouettes(angles, body, camera, thickness_scale)
 
 
 def _p(x: float, y: float) -> tuple[int, int]:
@@ -172,8 +156,9 @@ def draw_overlay(
             for arm in range(2):
                 pts = kp[t, arm].tolist()
                 for k in range(2):
-                    cv2.line(img, _p(*pts[k]), _p(*pts[k + 1]), sticks[arm], line_width + 1, aa,
-                             _SHIFT)
+                    cv2.line(
+                        img, _p(*pts[k]), _p(*pts[k + 1]), sticks[arm], line_width + 1, aa, _SHIFT
+                    )
                 for k in range(3):
                     cv2.circle(img, _p(*pts[k]), 2 * _ONE, sticks[arm], -1, aa, _SHIFT)
     return torch.from_numpy(out).permute(0, 3, 1, 2).clamp(0, 1).contiguous()
@@ -223,8 +208,18 @@ def top_view(
     base = np.empty((h, w, 3), np.float32)
     base[:] = bg
     tw, td = body.torso_half_width, 0.62 * body.torso_half_width
-    cv2.ellipse(base, _p(cx, cy), (int(scale * tw * _ONE), int(scale * td * _ONE)), 0, 0, 360,
-                (0.75, 0.75, 0.78), -1, aa, _SHIFT)
+    cv2.ellipse(
+        base,
+        _p(cx, cy),
+        (int(scale * tw * _ONE), int(scale * td * _ONE)),
+        0,
+        0,
+        360,
+        (0.75, 0.75, 0.78),
+        -1,
+        aa,
+        _SHIFT,
+    )
     hr = body.head_radius * scale
     cv2.circle(base, _p(cx, cy), int(hr * _ONE), (0.55, 0.55, 0.6), 1, aa, _SHIFT)
     cv2.line(base, _p(cx, cy + hr), _p(cx, cy + hr * 1.5), (0.55, 0.55, 0.6), 1, aa, _SHIFT)
@@ -232,15 +227,30 @@ def top_view(
         # The camera sits on the +z side rotated by yaw: direction (-sin, cos) in (x, z).
         dx, dz = -math.sin(camera_yaw), math.cos(camera_yaw)
         r0, r1 = 0.46 * min(h, w), 0.34 * min(h, w)
-        cv2.arrowedLine(base, _p(cx + r0 * dx, cy + r0 * dz), _p(cx + r1 * dx, cy + r1 * dz),
-                        (0.3, 0.6, 0.3), 1, aa, _SHIFT, 0.3)
+        cv2.arrowedLine(
+            base,
+            _p(cx + r0 * dx, cy + r0 * dz),
+            _p(cx + r1 * dx, cy + r1 * dz),
+            (0.3, 0.6, 0.3),
+            1,
+            aa,
+            _SHIFT,
+            0.3,
+        )
     ymax = body.arm_length + body.hand_length
     for t in range(a.shape[0]):
         img = base.copy()
         pts = fk[t].tolist()  # (2, 3, 3)
         (x0, _, z0), (x1, _, z1) = pts[0][0], pts[1][0]
-        cv2.line(img, _p(cx + scale * x0, cy + scale * z0), _p(cx + scale * x1, cy + scale * z1),
-                 (0.3, 0.3, 0.3), 2, aa, _SHIFT)
+        cv2.line(
+            img,
+            _p(cx + scale * x0, cy + scale * z0),
+            _p(cx + scale * x1, cy + scale * z1),
+            (0.3, 0.3, 0.3),
+            2,
+            aa,
+            _SHIFT,
+        )
         for arm in range(2):
             c = ARM_COLORS[arm]
             dark = (0.6 * c[0], 0.6 * c[1], 0.6 * c[2])
