@@ -267,6 +267,7 @@ class OutputPlan:
         self.overwrite = overwrite
         self._files: list[Path] = []
         self._folders: list[Path] = []
+        self._names: dict[Path, tuple[frozenset[str], str]] = {}
 
     def _claim(self, target: Path) -> None:
         key = os.path.abspath(target)
@@ -322,14 +323,7 @@ class OutputPlan:
         if t.is_symlink():
             raise ConfigError(f"{t} is a symbolic link; choose another {option}")
         if t.is_dir():
-            entries = sorted(os.listdir(t))
-            foreign = [e for e in entries if e not in names or not (t / e).is_file()]
-            if foreign:
-                shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-                raise ConfigError(
-                    f"{t} holds files torchballet {self.command} did not write ({shown}); "
-                    f"they are not replaced, even with --overwrite: choose another {option}"
-                )
+            entries = self._check_only_ours(t, names, option)
             if entries and not self.overwrite:
                 raise ConfigError(
                     f"{t} already holds {', '.join(entries)}; pass --overwrite to replace "
@@ -337,7 +331,20 @@ class OutputPlan:
                 )
         _check_writable_parent(t, option)
         self._folders.append(t)
+        self._names[t] = (frozenset(names), option)
         return t
+
+    def _check_only_ours(self, folder: Path, names: Collection[str], option: str) -> list[str]:
+        """The folder's entries; refuse it if any is not a file this command writes."""
+        entries = sorted(os.listdir(folder))
+        foreign = [e for e in entries if e not in names or not (folder / e).is_file()]
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise ConfigError(
+                f"{folder} holds files torchballet {self.command} did not write ({shown}); "
+                f"they are not replaced, even with --overwrite: choose another {option}"
+            )
+        return entries
 
     @contextlib.contextmanager
     def staged(self) -> Iterator[dict[Path, Path]]:
@@ -419,6 +426,7 @@ class OutputPlan:
             raise ConfigError(
                 f"{target} was filled while torchballet {self.command} ran; not replacing it"
             )
+        self._check_only_ours(target, *self._names[target])  # again: it may have changed
         # Set the previous run aside, move the new folder in, then delete the old one;
         # if the second rename fails the previous run is put back.
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))

@@ -2,7 +2,7 @@
 
 ``torchballet track`` reads its video twice, once to track and once to draw the
 overlay, and never holds more than a chunk of frames, so its memory does not grow with
-the video's length. Reading goes through :func:`torchballet.render.io.iter_frames`.
+the video's length. Reading goes through :func:`torchballet.data.video.iter_frames`.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ import cv2
 import numpy as np
 import torch
 
+from torchballet.data.video import DEFAULT_FOLDER_FPS
 from torchballet.errors import ConfigError, ParseError
 
 __all__ = ["VideoSource", "VideoSink", "open_video"]
 
-#: Frame rate of folders of images and of single images, which store none.
-DEFAULT_FPS = 25.0
+#: Frame rate of folders of images, single images and files that store none.
+DEFAULT_FPS = DEFAULT_FOLDER_FPS
 
 
 class VideoSource:
@@ -38,7 +39,7 @@ class VideoSource:
     """
 
     def __init__(self, path: Path) -> None:
-        from torchballet.render.io import iter_frames
+        from torchballet.data.video import iter_frames
 
         self.path = path
         frames = iter_frames(path)
@@ -55,7 +56,7 @@ class VideoSource:
 
     def __iter__(self) -> Iterator[torch.Tensor]:
         """Frames, float32 RGB in [0, 1], each :math:`(3, H, W)`."""
-        from torchballet.render.io import iter_frames
+        from torchballet.data.video import iter_frames
 
         for t, frame in enumerate(iter_frames(self.path)):
             if tuple(frame.shape[-2:]) != (self.height, self.width):
@@ -90,7 +91,7 @@ class _SizedVideoSource(VideoSource):
 
 
 def _fps(path: Path) -> float:
-    from torchballet.render.io import IMAGE_SUFFIXES
+    from torchballet.data.video import IMAGE_SUFFIXES
 
     if path.is_dir() or path.suffix.lower() in IMAGE_SUFFIXES:
         return DEFAULT_FPS
@@ -103,7 +104,7 @@ def _fps(path: Path) -> float:
 
 
 def _frame_count(path: Path) -> int | None:
-    from torchballet.render.io import IMAGE_SUFFIXES
+    from torchballet.data.video import IMAGE_SUFFIXES
 
     if path.is_dir():
         return sum(1 for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)

@@ -273,37 +273,15 @@ def _run(args: argparse.Namespace) -> int:
         d = staged[out]
         res = tracker.track(video, init, progress=False if args.no_progress else None)
         t = res.n_frames
-        arrays: dict[str, np.ndarray] = {
-            "angles": res.angles[0].numpy(),
-            "ess": res.ess[0].numpy(),
-            "degenerate": res.degenerate[0].numpy(),
-        }
-        if res.keypoints is not None:
-            arrays["keypoints"] = res.keypoints[0].numpy()
-        if res.primitive_probs is not None:
-            arrays["primitive_probs"] = res.primitive_probs[0].numpy()
-        with open(d / "track.npz", "wb") as fh:
-            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-        doc = {
+        metadata = {
             "video": str(args.video),
-            "frames": t,
-            "fps": video.fps,
             "dynamics": args.dynamics,
             "particles": args.particles,
             "yaw_degrees": args.yaw,
             "distortion": not args.no_distortion,
             "seed": args.seed,
-            "angles": res.angles[0].tolist(),
-            "keypoints": None if res.keypoints is None else res.keypoints[0].tolist(),
-            "primitives": names,
-            "segments": [
-                [{"start": s, "end": e, "primitive": k, "name": names[k]} for s, e, k in arm]
-                for arm in res.segments[0]
-            ],
-            "log_evidence": float(res.log_evidence[0]),
-            "degenerate_frames": res.degenerate[0].nonzero().flatten().tolist(),
         }
-        (d / "track.json").write_text(json.dumps(doc, indent=1))
+        res.save(d, primitive_names=names, fps=video.fps, metadata=metadata)
         written = ["track.npz", "track.json"]
         fps = args.fps or video.fps
         if _write_overlay(d / "overlay.mp4", video, res.angles[0], body, camera, fps):

@@ -1,0 +1,82 @@
+"""``torchballet track``: streams the video, gives the API's result, writes a unit folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from tests.robustness.conftest import Cli, Inputs, make_cli, make_inputs, tiny_model
+
+
+@pytest.fixture
+def inputs(tmp_path: Path) -> Inputs:
+    return make_inputs(tmp_path)
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]) -> Cli:
+    return make_cli(capsys)
+
+
+def test_cli_result_equals_api_result(cli: Cli, inputs: Inputs) -> None:
+    from torchballet.body import ArmBody, Camera
+    from torchballet.data.video import read_video
+    from torchballet.likelihood.image import ImageLikelihood
+    from torchballet.track import Tracker
+
+    res = cli(inputs.track("--seed", "4"))
+    assert res.code == 0, res.err
+    doc = json.loads((inputs.root / "out" / "track.json").read_text())
+    frames, fps = read_video(inputs.video)
+    body = ArmBody()
+    lik = ImageLikelihood(body, Camera.fit_to_image(body, frames.shape[-2], frames.shape[-1]))
+    init = torch.tensor(json.loads(inputs.init.read_text()))
+    api = Tracker(tiny_model(), lik, n_particles=8, seed=4).track(frames, init)
+    torch.testing.assert_close(torch.tensor(doc["angles"]), api.angles[0], rtol=0, atol=1e-6)
+    assert doc["frames"] == 5 and doc["fps"] == fps and doc["seed"] == 4
+    npz = np.load(inputs.root / "out" / "track.npz")
+    np.testing.assert_allclose(npz["angles"], api.angles[0].numpy(), atol=1e-6)
+
+
+def test_cli_never_reads_the_whole_video(
+    cli: Cli,
+    inputs: Inputs,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def whole(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("track must stream frames, not read the whole video")
+
+    monkeypatch.setattr("torchballet.data.video.read_video", whole)
+    argv = inputs.track()
+    argv[1] = str(inputs.mp4)
+    res = cli(argv)
+    assert res.code == 0, res.err
+
+
+@pytest.mark.parametrize("fps", [None, "12.5"])
+def test_overlay_has_every_frame_side_by_side(cli: Cli, inputs: Inputs, fps: str | None) -> None:
+    argv = inputs.track(*(["--fps", fps] if fps else []))
+    argv[1] = str(inputs.mp4)
+    assert cli(argv).code == 0
+    cap = cv2.VideoCapture(str(inputs.root / "out" / "overlay.mp4"))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    rate = cap.get(cv2.CAP_PROP_FPS)
+    cap.release()
+    assert n == 5 and (h, w) == (48, 64 + 48)  # frame beside a square top view
+    assert rate == pytest.approx(float(fps) if fps else 25.0)
+
+
+def test_track_output_is_complete_unit(cli: Cli, inputs: Inputs) -> None:
+    assert cli(inputs.track()).code == 0
+    out: Path = inputs.root / "out"
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["track.npz", "track.json", "overlay.mp4", "primitive_probs.png"]
+    )
+    assert [p.name for p in inputs.root.iterdir() if p.name.startswith(".")] == []
