@@ -4,7 +4,6 @@ from torchballet.body.skeleton import AsfBone, AsfSkeleton, skeleton_fk
 from torchballet.data.amc import AmcMotion, MocapSkeleton, load_amc, parse_amc
 from torchballet.data.asf import body_from_asf, parse_asf
 from torchballet.data.clip import LabeledClip, MotionClip, Segment
-from torchballet.data.video import iter_frames, read_video
 from torchballet.data.synthetic import (
     BALLET_GRAMMAR,
     POSE_NAMES,
@@ -13,6 +12,7 @@ from torchballet.data.synthetic import (
     synthetic_ballet,
     synthetic_ballet_clip,
 )
+from torchballet.data.video import iter_frames, read_video
 
 __all__ = ["MotionClip", "LabeledClip", "Segment", "read_video", "iter_frames"]
 __all__ += [

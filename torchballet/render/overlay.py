@@ -156,9 +156,8 @@ def draw_overlay(
             for arm in range(2):
                 pts = kp[t, arm].tolist()
                 for k in range(2):
-                    cv2.line(
-                        img, _p(*pts[k]), _p(*pts[k + 1]), sticks[arm], line_width + 1, aa, _SHIFT
-                    )
+                    cv2.line(img, _p(*pts[k]), _p(*pts[k + 1]), sticks[arm], line_width + 1, aa,
+                             _SHIFT)
                 for k in range(3):
                     cv2.circle(img, _p(*pts[k]), 2 * _ONE, sticks[arm], -1, aa, _SHIFT)
     return torch.from_numpy(out).permute(0, 3, 1, 2).clamp(0, 1).contiguous()
@@ -208,18 +207,8 @@ def top_view(
     base = np.empty((h, w, 3), np.float32)
     base[:] = bg
     tw, td = body.torso_half_width, 0.62 * body.torso_half_width
-    cv2.ellipse(
-        base,
-        _p(cx, cy),
-        (int(scale * tw * _ONE), int(scale * td * _ONE)),
-        0,
-        0,
-        360,
-        (0.75, 0.75, 0.78),
-        -1,
-        aa,
-        _SHIFT,
-    )
+    cv2.ellipse(base, _p(cx, cy), (int(scale * tw * _ONE), int(scale * td * _ONE)), 0, 0, 360,
+                (0.75, 0.75, 0.78), -1, aa, _SHIFT)
     hr = body.head_radius * scale
     cv2.circle(base, _p(cx, cy), int(hr * _ONE), (0.55, 0.55, 0.6), 1, aa, _SHIFT)
     cv2.line(base, _p(cx, cy + hr), _p(cx, cy + hr * 1.5), (0.55, 0.55, 0.6), 1, aa, _SHIFT)
@@ -227,30 +216,15 @@ def top_view(
         # The camera sits on the +z side rotated by yaw: direction (-sin, cos) in (x, z).
         dx, dz = -math.sin(camera_yaw), math.cos(camera_yaw)
         r0, r1 = 0.46 * min(h, w), 0.34 * min(h, w)
-        cv2.arrowedLine(
-            base,
-            _p(cx + r0 * dx, cy + r0 * dz),
-            _p(cx + r1 * dx, cy + r1 * dz),
-            (0.3, 0.6, 0.3),
-            1,
-            aa,
-            _SHIFT,
-            0.3,
-        )
+        cv2.arrowedLine(base, _p(cx + r0 * dx, cy + r0 * dz), _p(cx + r1 * dx, cy + r1 * dz),
+                        (0.3, 0.6, 0.3), 1, aa, _SHIFT, 0.3)
     ymax = body.arm_length + body.hand_length
     for t in range(a.shape[0]):
         img = base.copy()
         pts = fk[t].tolist()  # (2, 3, 3)
         (x0, _, z0), (x1, _, z1) = pts[0][0], pts[1][0]
-        cv2.line(
-            img,
-            _p(cx + scale * x0, cy + scale * z0),
-            _p(cx + scale * x1, cy + scale * z1),
-            (0.3, 0.3, 0.3),
-            2,
-            aa,
-            _SHIFT,
-        )
+        cv2.line(img, _p(cx + scale * x0, cy + scale * z0), _p(cx + scale * x1, cy + scale * z1),
+                 (0.3, 0.3, 0.3), 2, aa, _SHIFT)
         for arm in range(2):
             c = ARM_COLORS[arm]
             dark = (0.6 * c[0], 0.6 * c[1], 0.6 * c[2])

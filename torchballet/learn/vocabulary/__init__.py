@@ -14,7 +14,6 @@ from torchballet.learn.vocabulary.description_length import (
     is_valid_vocabulary,
     parse_sentence,
 )
-from torchballet.learn.vocabulary.screening import repair as _repair  # noqa: F401  (scripts)
 from torchballet.learn.vocabulary.search import Vocabulary, mdl_vocabulary
 
 __all__ = [
