@@ -54,6 +54,7 @@ __all__ = [
     "synthetic_motions",
     "cmu_motions",
     "world_study",
+    "particle_sweep",
 ]
 
 #: Camera yaw per view name, radians.
@@ -62,11 +63,20 @@ VIEWS: dict[str, float] = {"frontal": 0.0, "45deg": math.pi / 4}
 CMU_05_TRIALS = ("05_02", "05_03", "05_04", "05_05", "05_06", "05_07", "05_08")
 
 #: A per-frame confidence of one tracked video, higher = more trustworthy:
-#: ``(result of B=1 video, n_particles) -> (T,)``.
-ConfidenceSignal = Callable[[TrackResult, int], torch.Tensor]
-#: name -> confidence signal; add the tracker's own confidence here.
+#: ``(result of B=1 video, n_particles) -> (T,)``, or ``None`` where the run has none.
+ConfidenceSignal = Callable[[TrackResult, int], "torch.Tensor | None"]
+
+
+def _tracker_confidence(res: TrackResult, n_particles: int) -> torch.Tensor | None:
+    """``TrackResult.confidence``, the less confident arm per frame."""
+    return None if res.confidence is None else res.confidence[0].float().amin(-1)
+
+
+#: name -> confidence signal: the effective sample size over ``P`` and the tracker's
+#: own ``TrackResult.confidence``.
 CONFIDENCE_SIGNALS: dict[str, ConfidenceSignal] = {
     "ess": lambda res, p: res.ess[0].float() / p,
+    "confidence": _tracker_confidence,
 }
 
 Log = Callable[[str], None]
@@ -341,7 +351,8 @@ def world_study(
                         runs.append(row)
                         errors.append(err)
                         arms.append(arm)
-                        confs.append({k: f(res, n_particles) for k, f in signals.items()})
+                        conf = {k: f(res, n_particles) for k, f in signals.items()}
+                        confs.append({k: v for k, v in conf.items() if v is not None})
                         if (motion.labels is not None and res.primitive_probs is not None
                                 and seed == seeds[0] and view == views[0] and world == worlds[0]):
                             best = res.primitive_probs[0].argmax(-1)  # (T, A)
@@ -461,13 +472,15 @@ def _confidence(
     out = []
     tuning = settings["tuning_world"]
     budget = settings["max_false_alarm"]
-    names = list(confs[0]) if confs else []
+    names = list(dict.fromkeys(k for c in confs for k in c))
     for p in settings["presets"]:
         for name in names:
+            if not any(r["preset"] == p and name in c for r, c in zip(runs, confs)):
+                continue
             entry: dict[str, Any] = {"preset": p, "signal": name}
             parts = {}
             for role in ("tuning", "held-out"):
-                idx = [i for i, r in enumerate(runs) if r["preset"] == p
+                idx = [i for i, r in enumerate(runs) if r["preset"] == p and name in confs[i]
                        and (r["world"] == tuning) == (role == "tuning")]
                 if idx:
                     parts[role] = (
@@ -504,3 +517,62 @@ def _confidence(
 def _r(x: float, n: int = 3) -> float | None:
     """Rounded, with NaN and infinities as ``None`` (valid JSON)."""
     return round(x, n) if math.isfinite(x) else None
+
+
+def _first_change(labels: list[str]) -> int:
+    """Index of the first frame whose label differs from frame 0's (or the length)."""
+    return next((i for i, x in enumerate(labels) if x != labels[0]), len(labels))
+
+
+def particle_sweep(
+    motions: Sequence[Motion],
+    counts: Sequence[int],
+    *,
+    presets: Sequence[str] = ("constant_velocity", "mixture"),
+    world: str = TUNING_WORLD,
+    view: str = "frontal",
+    seed: int = 0,
+    height: int = 240,
+    width: int = 320,
+    log: Log | None = None,
+) -> list[dict[str, Any]]:
+    """Error and first lost frame per particle count (one world, one view, one seed).
+
+    The paper: constant velocity drifts after the first pose at any particle count;
+    each row gives the first lost frame per motion beside the end of the motion's
+    first primitive (where labels exist).
+
+    Args:
+        motions: the test motions.
+        counts: particle counts ``P``.
+        presets: presets to sweep.
+        world: the world.
+        view: the view.
+        seed: the tracker seed.
+        height: ``H``.
+        width: ``W``.
+        log: progress callback.
+
+    Returns:
+        one row per count and preset.
+    """
+    ends = [
+        min(_first_change(m.labels[0]), _first_change(m.labels[1])) if m.labels else None
+        for m in motions
+    ]
+    rows = []
+    for n in counts:
+        res = world_study(motions, worlds=[world], views=[view], presets=presets, seeds=[seed],
+                          n_particles=n, height=height, width=width, baseline=None, signals={},
+                          log=log)
+        for t in res["table"]:
+            rows.append({
+                "particles": n,
+                "preset": t["preset"],
+                "mean_error_pct_arm": t["mean_error_pct_arm"],
+                "lost_frames_pct": t["lost_frames_pct"],
+                "first_lost_frame": [r["first_lost_frame"] for r in res["runs"]
+                                     if r["preset"] == t["preset"]],
+                "first_primitive_end": ends,
+            })
+    return rows
