@@ -8,12 +8,21 @@ from typing import Any
 import pytest
 import torch
 
-from tests.robustness.conftest import OWNER_BODY, OWNER_LEARN, OWNER_TRACK, H, W, tiny_model
+from tests.robustness.conftest import (
+    OWNER_BODY,
+    OWNER_CLIP,
+    OWNER_LEARN,
+    OWNER_TRACK,
+    H,
+    W,
+    tiny_model,
+)
 from torchballet.errors import TorchballetError
 
 xfail_track = pytest.mark.xfail(strict=True, reason=f"owner: {OWNER_TRACK}")
 xfail_learn = pytest.mark.xfail(strict=True, reason=f"owner: {OWNER_LEARN}")
 xfail_body = pytest.mark.xfail(strict=True, reason=f"owner: {OWNER_BODY}")
+xfail_data = pytest.mark.xfail(strict=True, reason=f"owner: {OWNER_CLIP}")
 
 
 def _angle_tracker(**kw: Any) -> Any:
@@ -76,14 +85,14 @@ def test_tracker_bad_option(name: str, value: Any) -> None:
 # ------------------------------------------------------------------ Tracker inputs
 
 BAD_OBSERVATIONS: list[tuple[str, Any]] = [
-    pytest.param("dict", {"frames": OBS}, marks=xfail_track),
+    ("dict", {"frames": OBS}),
     ("none", None),
     ("int", 5),
     ("empty", torch.zeros(0, 2, 4)),
     ("one_dim", torch.zeros(8)),
     ("wrong_arms", torch.zeros(4, 3, 4)),
     ("missing_path", "no-such-video.mp4"),
-    pytest.param("string_list", ["a", "b"], marks=xfail_track),
+    ("string_list", ["a", "b"]),
 ]
 
 
@@ -96,7 +105,7 @@ def test_tracker_bad_observations(name: str, obs: Any) -> None:
 BAD_INITS: list[tuple[str, Any]] = [
     ("nan", torch.full((2, 4), float("nan"))),
     ("inf", torch.tensor([[math.inf, 0, 0, 0], [0, 0, 0, 0]])),
-    pytest.param("huge", torch.full((2, 4), 1e19), marks=xfail_track),
+    ("huge", torch.full((2, 4), 1e19)),
     ("shape_3x4", torch.zeros(3, 4)),
     ("shape_2x5", torch.zeros(2, 5)),
     ("strings", [["a"] * 4] * 2),
@@ -111,7 +120,6 @@ def test_tracker_bad_init(name: str, init: Any) -> None:
         _angle_tracker().track(OBS, init)
 
 
-@xfail_track
 def test_image_tracker_nan_frame_named() -> None:
     frames = _frames(5)
     frames[3, 1, 7, 9] = float("nan")
@@ -123,8 +131,8 @@ def test_image_tracker_nan_frame_named() -> None:
     "frames",
     [
         pytest.param(lambda: _frames() * 255.0, id="float_0_255", marks=xfail_track),
-        pytest.param(lambda: (_frames() * 255).to(torch.int32), id="int32", marks=xfail_track),
-        pytest.param(lambda: (_frames() * 255).to(torch.int64), id="int64", marks=xfail_track),
+        pytest.param(lambda: (_frames() * 255).to(torch.int32), id="int32"),
+        pytest.param(lambda: (_frames() * 255).to(torch.int64), id="int64"),
         pytest.param(lambda: _frames() - 0.5, id="negative", marks=xfail_track),
     ],
 )
@@ -166,7 +174,6 @@ def test_video_result_independent_of_batch_mates() -> None:
     torch.testing.assert_close(alone, batch, rtol=0, atol=0)
 
 
-@xfail_track
 def test_likelihood_with_wrong_output_shape() -> None:
     from torchballet.track import MeasurementModel, Tracker
 
@@ -233,9 +240,9 @@ def test_sample_lengths(n: int) -> None:
         0.0,
         -1.0,
         float("nan"),
-        pytest.param(math.inf, marks=xfail_learn),
-        pytest.param("25", marks=xfail_learn),
-        pytest.param(True, marks=xfail_learn),
+        pytest.param(math.inf, marks=xfail_data),
+        pytest.param("25", marks=xfail_data),
+        pytest.param(True, marks=xfail_data),
     ],
 )
 def test_clip_bad_fps(fps: Any) -> None:
@@ -245,9 +252,7 @@ def test_clip_bad_fps(fps: Any) -> None:
         MotionClip(torch.zeros(5, 2, 4), fps=fps)
 
 
-@pytest.mark.parametrize(
-    "fps", [0.0, -5.0, float("nan"), pytest.param(math.inf, marks=xfail_learn)]
-)
+@pytest.mark.parametrize("fps", [0.0, -5.0, float("nan"), pytest.param(math.inf, marks=xfail_data)])
 def test_clip_bad_resample(fps: float) -> None:
     from torchballet.data import MotionClip
 
@@ -255,7 +260,7 @@ def test_clip_bad_resample(fps: float) -> None:
         MotionClip(torch.zeros(5, 2, 4), fps=25.0).resample(fps)
 
 
-@xfail_learn
+@xfail_data
 def test_clip_infinite_fps_resample() -> None:
     from torchballet.data import MotionClip
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
-from collections.abc import Iterable, Iterator, Sized
+from collections.abc import Iterable, Iterator, Mapping, Sized
 from pathlib import Path
 from typing import Any
 
@@ -32,10 +32,16 @@ __all__ = ["Tracker", "TrackResult", "segments_from_probs"]
 
 _DYNAMICS = ("mixture", "constant_velocity")
 
-def _to_float_frames(x: torch.Tensor) -> torch.Tensor:
+def _to_float_frames(x: torch.Tensor, where: str = "the video") -> torch.Tensor:
+    """uint8 scaled to ``[0, 1]``; floats as they are; anything else refused."""
     if x.dtype == torch.uint8:
         return x.float().div_(255.0)
-    return x if x.is_floating_point() else x.float()
+    if x.is_floating_point():
+        return x
+    raise ValueRangeError(
+        f"{where} has dtype {x.dtype}: give uint8 (0-255) or floating point "
+        f"(frames in [0, 1], angles in radians)"
+    )
 
 
 def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | None, int | None]:
@@ -58,12 +64,18 @@ def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | 
         if x.shape[0] == 0 or x.shape[1] == 0:
             raise ValueRangeError(f"the video has no frames (shape {tuple(video.shape)})")
         return (x[:, t] for t in range(x.shape[1])), int(x.shape[0]), int(x.shape[1])
-    if isinstance(video, Iterable):
+    if isinstance(video, Iterable) and not isinstance(video, (Mapping, bytes)):
         it = iter(video)
 
         def items() -> Iterator[torch.Tensor]:
             for i, f in enumerate(it):
-                f = _to_float_frames(torch.as_tensor(f))
+                try:
+                    f = torch.as_tensor(f)
+                except (TypeError, ValueError, RuntimeError):
+                    raise ShapeError(
+                        f"frame {i} is a {type(f).__name__}, not an array of numbers"
+                    ) from None
+                f = _to_float_frames(f, f"frame {i}")
                 if f.dim() == ndim:
                     f = f.unsqueeze(0)
                 elif f.dim() != ndim + 1:
@@ -79,6 +91,10 @@ def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | 
         f"video must be a tensor, an array, a file path or an iterable of frames, "
         f"got {type(video).__name__}"
     )
+
+
+#: Joint angles beyond this many radians are not a pose (a unit or parsing mistake).
+_MAX_RADIANS = 100.0
 
 
 class Tracker:
@@ -185,6 +201,12 @@ class Tracker:
                 f"{tuple(as_float_tensor(init_angles, 'init_angles').shape)}"
             )
         check_finite(init, "init_angles")
+        big = float(init.abs().max()) if init.numel() else 0.0
+        if big > _MAX_RADIANS:
+            raise ValueRangeError(
+                f"init_angles must be radians; got a value of magnitude {big:.3g} "
+                f"(more than {_MAX_RADIANS:g} rad: degrees, or a parsing mistake?)"
+            )
         return init
 
     def _make_dynamics(self) -> DynamicsModel[Any]:
@@ -239,11 +261,20 @@ class Tracker:
 
         def score(s: Any, obs: Any) -> torch.Tensor:
             fix = dyn.log_weight_correction(s)
-            if per_arm:
-                ll = lik.log_likelihood_arms(dyn.angles(s), obs)
-                return ll if fix is None else ll + fix.to(ll.dtype)
-            ll = lik.log_likelihood(dyn.angles(s), obs)
-            return ll if fix is None else ll + fix.sum(-1).to(ll.dtype)
+            angles = dyn.angles(s)
+            want = tuple(angles.shape[:3]) if per_arm else tuple(angles.shape[:2])
+            ll = lik.log_likelihood_arms(angles, obs) if per_arm else lik.log_likelihood(
+                angles, obs
+            )
+            if not isinstance(ll, torch.Tensor) or tuple(ll.shape) != want:
+                got = tuple(ll.shape) if isinstance(ll, torch.Tensor) else type(ll).__name__
+                name = "log_likelihood_arms" if per_arm else "log_likelihood"
+                raise ShapeError(
+                    f"{type(lik).__name__}.{name} returned shape {got}, expected {want}"
+                )
+            if fix is None:
+                return ll
+            return ll + (fix if per_arm else fix.sum(-1)).to(ll.dtype)
 
         def step(s: Any, obs: Any) -> Any:
             pred = dyn.predict(s, gen)
@@ -297,7 +328,10 @@ class Tracker:
             elif init is None or b != init.shape[0]:
                 had = None if init is None else init.shape[0]
                 raise ShapeError(f"frame {t} has batch {b}, earlier frames had {had}")
-            obs = lik.prepare(frame)
+            try:
+                obs = lik.prepare(frame)
+            except (ValueRangeError, ShapeError) as exc:
+                raise type(exc)(f"frame {t}: {exc}") from None
             res = condensation_step(
                 state,
                 lw,
