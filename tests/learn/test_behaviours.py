@@ -219,6 +219,7 @@ def test_find_behaviours_bad_input() -> None:
         {"block_s": 0.0},
         {"n_shuffles": 0},
         {"recalibrate": -1},
+        {"start_quantile": 1.5},
         {"max_points": 3},
     ],
 )

@@ -20,11 +20,14 @@ from that clip alone:
 3. **How many** (:func:`shuffle_penalty`): ``D`` minimises the scatter plus
    ``C s(D)``, the penalty shape of Arlot et al. ``s(D) = c1 log binom(N - 1, D -
    1) + c2 D`` with their constants ``c1 = 2``, ``c2 = 5``. The constant ``C`` is
-   calibrated on the clip itself: the smallest ``C`` for which none of 19 copies
-   of the clip with its 1-s blocks shuffled gets a boundary (a permutation test
-   at about the 5 % level; a shuffled copy keeps every move and cycle but no
-   behaviour). The shuffles are then repeated inside each behaviour found, once,
-   so that the contrasts between behaviours do not inflate the null.
+   calibrated on the clip itself by block-shuffled copies (1-s blocks in random
+   order keep every move and cycle but no behaviour; :func:`shuffle_penalty`):
+   first the constant that leaves 3 in 4 of 19 shuffled copies of the whole clip
+   unsegmented (the whole clip's shuffles are contaminated by the contrasts
+   between its behaviours, so the largest would be too strict), then, once,
+   the constant that leaves every one of 19 shuffled copies of each behaviour
+   found unsegmented (a permutation test at about the 5 % level inside the
+   behaviours, free of the contrasts between them).
 4. **Which** (:func:`cluster_segments`): segments are clustered by Ward's rule in
    the kernel's feature space; two clusters merge while the increase of the
    scatter stays below the price of one more segment model, ``c2 C``, so a
@@ -95,13 +98,17 @@ class BehaviourConfig:
         seed: seed of the shuffles.
         recalibrate: rounds of recalibration on the behaviours found (the null
             then excludes the contrasts between them).
+        null_segments: largest ``D`` tried on the shuffled copies (their
+            criterion is decided by the first few splits; bounds the cost).
+        start_quantile: quantile of the whole-clip shuffles' constants used
+            before the recalibration.
     """
 
     context_s: float = 0.1
     step_s: float = 0.1
     min_s: float = 2.0
     max_behaviours: int = 40
-    max_points: int = 1500
+    max_points: int = 600
     penalty_c1: float = 2.0
     penalty_c2: float = 5.0
     features: tuple[str, ...] = ("pose", "primitives")
@@ -110,6 +117,8 @@ class BehaviourConfig:
     block_s: float = 1.0
     seed: int = 0
     recalibrate: int = 1
+    null_segments: int = 4
+    start_quantile: float = 0.75
 
     def __post_init__(self) -> None:
         for name in ("context_s", "step_s", "min_s", "penalty_c2"):
@@ -126,11 +135,15 @@ class BehaviourConfig:
             raise ConfigError(
                 f"BehaviourConfig.max_points must be an int >= 10, got {self.max_points!r}"
             )
+        if not 0.0 <= self.start_quantile <= 1.0:
+            raise ConfigError(
+                f"BehaviourConfig.start_quantile must be in [0, 1], got {self.start_quantile!r}"
+            )
         if not (isinstance(self.block_s, (int, float)) and self.block_s > 0):
             raise ConfigError(f"BehaviourConfig.block_s must be positive, got {self.block_s!r}")
-        for name in ("n_shuffles", "recalibrate"):
+        for name in ("n_shuffles", "recalibrate", "null_segments"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= (1 if name == "n_shuffles" else 0)):
+            if not (isinstance(v, int) and v >= (0 if name == "recalibrate" else 1)):
                 raise ConfigError(f"BehaviourConfig.{name} must be a non-negative int, got {v!r}")
         bad = [f for f in self.features if f not in FEATURE_GROUPS]
         if bad or not self.features:
@@ -292,36 +305,49 @@ def kernel_changepoints(
         raise ShapeError(f"gram must be a square (N, N) matrix, got {tuple(gram.shape)}")
     if max_segments < 1 or min_size < 1:
         raise ConfigError(f"max_segments and min_size must be >= 1, got {max_segments}, {min_size}")
-    g = gram.to(torch.float64)
-    n = int(g.shape[0])
-    d_max = max(1, min(max_segments, n // min_size))
-    cum = torch.zeros(n + 1, n + 1, dtype=torch.float64)
-    cum[1:, 1:] = g.cumsum(0).cumsum(1)
-    diag = torch.cat([torch.zeros(1, dtype=torch.float64), g.diagonal().cumsum(0)])
-    idx = torch.arange(n + 1)
-    length = idx[None, :] - idx[:, None]  # e - s
-    block = cum.diagonal()[None, :] - 2.0 * cum + cum.diagonal()[:, None]
-    cost = (diag[None, :] - diag[:, None]) - block / length.clamp(min=1)
-    cost = torch.where(length >= min_size, cost, torch.full_like(cost, math.inf))
-    best = torch.full((d_max + 1, n + 1), math.inf, dtype=torch.float64)
-    arg = torch.zeros(d_max + 1, n + 1, dtype=torch.long)
-    best[1] = cost[0]
-    for d in range(2, d_max + 1):  # a loop over the number of segments
-        total = best[d - 1][:, None] + cost
-        best[d], arg[d] = total.min(dim=0)
-    scatter = best[1:, n].clone()
+    scatter, arg = _kcp(gram.to(torch.float64), max_segments, min_size, with_args=True)
+    assert arg is not None
+    n = int(gram.shape[0])
     bounds: list[list[int]] = []
     arg_l = arg.tolist()
-    for d in range(1, d_max + 1):
+    for d in range(1, int(scatter.shape[0]) + 1):
         out: list[int] = []
         e = n
         for dd in range(d, 1, -1):
             e = arg_l[dd][e]
             out.append(e)
         bounds.append(sorted(out))
-    # numerical safety: more segments never cost more
-    scatter = torch.cummin(scatter, dim=0).values
     return scatter, bounds
+
+
+def _kcp(
+    g: torch.Tensor, max_segments: int, min_size: int, *, with_args: bool
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """The dynamic programme of :func:`kernel_changepoints` (float64 ``g``)."""
+    n = int(g.shape[0])
+    d_max = max(1, min(max_segments, n // min_size))
+    cum = torch.zeros(n + 1, n + 1, dtype=torch.float64)
+    torch.cumsum(g, 0, out=cum[1:, 1:])
+    cum[1:, 1:] = cum[1:, 1:].cumsum(1)
+    cd = cum.diagonal().clone()
+    diag = torch.cat([torch.zeros(1, dtype=torch.float64), g.diagonal().cumsum(0)])
+    idx = torch.arange(n + 1, dtype=torch.float64)
+    length = idx[None, :] - idx[:, None]  # e - s
+    # cost(s, e) = sum of k(t, t) - (block sum) / (e - s), built in place
+    cost = cum.mul_(-2.0).add_(cd[None, :]).add_(cd[:, None])
+    cost.div_(length.clamp(min=1.0)).neg_().add_(diag[None, :] - diag[:, None])
+    cost.masked_fill_(length < min_size, math.inf)
+    best = torch.full((d_max + 1, n + 1), math.inf, dtype=torch.float64)
+    arg = torch.zeros(d_max + 1, n + 1, dtype=torch.long) if with_args else None
+    best[1] = cost[0]
+    for d in range(2, d_max + 1):  # a loop over the number of segments
+        total = cost + best[d - 1][:, None]
+        if arg is not None:
+            best[d], arg[d] = total.min(dim=0)
+        else:
+            best[d] = total.amin(dim=0)
+    # numerical safety: more segments never cost more
+    return torch.cummin(best[1:, n], dim=0).values, arg
 
 
 def _log_binom(n: int, k: torch.Tensor) -> torch.Tensor:
@@ -344,6 +370,7 @@ def shuffle_penalty(
     seed: int = 0,
     edges: Sequence[int] | None = None,
     block: int | None = None,
+    quantile: float = 1.0,
 ) -> float:
     """Penalty constant that finds no change point in block-shuffled copies.
 
@@ -365,6 +392,8 @@ def shuffle_penalty(
         seed: seed of the shuffles' ``torch.Generator``.
         edges: optional segment edges ``0 < ... < N`` (step indices).
         block: block length in steps; ``None`` uses ``min_size``.
+        quantile: the constant is this quantile of the per-copy constants (1: the
+            largest, every copy stays unsegmented).
 
     Returns:
         The constant ``C >= 0``.
@@ -372,7 +401,7 @@ def shuffle_penalty(
     n = int(gram.shape[0])
     spans = [(0, n)] if edges is None else list(zip(list(edges)[:-1], list(edges)[1:]))
     gen = torch.Generator().manual_seed(seed)
-    best = 0.0
+    gains: list[float] = []
     for lo, hi in spans:  # a few segments
         m = hi - lo
         d_max = min(max_segments, m // min_size)
@@ -381,17 +410,20 @@ def shuffle_penalty(
         blk = block or min_size
         n_blocks = math.ceil(m / blk)
         d = torch.arange(1, d_max + 1)
-        shape = _shape(d, m, c1, c2)
-        sub = gram[lo:hi, lo:hi]
+        shape = _shape(d, n, c1, c2)  # the full problem's penalty shape
+        sub = gram[lo:hi, lo:hi].to(torch.float64)
+        which = torch.arange(m) // blk  # block of each step
         for _ in range(n_shuffles):  # a handful of copies
-            order = torch.randperm(n_blocks, generator=gen).tolist()
-            perm = torch.cat([torch.arange(b * blk, min((b + 1) * blk, m)) for b in order])
-            sc, _ = kernel_changepoints(sub[perm][:, perm], d_max, min_size)
+            rank = torch.randperm(n_blocks, generator=gen)[which]
+            perm = torch.argsort(rank * m + torch.arange(m))
+            sc, _ = _kcp(sub[perm][:, perm], d_max, min_size, with_args=False)
             k = int(sc.shape[0])
             gain = (sc[0] - sc[1:]) / (shape[1:k] - shape[0])
             if gain.numel():
-                best = max(best, float(gain.max()))
-    return best
+                gains.append(float(gain.max()))
+    if not gains:
+        return 0.0
+    return float(torch.tensor(gains).quantile(quantile))
 
 
 def _select(scatter: torch.Tensor, n: int, c1: float, c2: float, c: float) -> int:
@@ -509,20 +541,21 @@ def find_behaviours(
     scatter, bounds = kernel_changepoints(gram, d_max, min_size)
     c = shuffle_penalty(
         gram,
-        d_max,
+        min(d_max, cfg.null_segments),
         min_size,
         c1=cfg.penalty_c1,
         c2=cfg.penalty_c2,
         n_shuffles=cfg.n_shuffles,
         seed=cfg.seed,
         block=block,
+        quantile=cfg.start_quantile,
     )
     d_sel = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c)
     for _ in range(cfg.recalibrate):  # the null inside the behaviours found so far
         edges = [0, *bounds[d_sel - 1], n]
         c = shuffle_penalty(
             gram,
-            d_max,
+            min(d_max, cfg.null_segments),
             min_size,
             c1=cfg.penalty_c1,
             c2=cfg.penalty_c2,
