@@ -226,3 +226,46 @@ def test_find_behaviours_bad_input() -> None:
 def test_config_errors(kwargs: dict) -> None:
     with pytest.raises(ConfigError):
         BehaviourConfig(**kwargs)
+
+
+# ------------------------------------------------------------ in fit_clips
+@pytest.fixture(scope="module")
+def exercise_model():  # type: ignore[no-untyped-def]
+    from torchballet.data.synthetic_moves import synthetic_exercises
+    from torchballet.learn import fit_clips
+
+    clips = synthetic_exercises(2, seed=11, n_exercises=3)
+    clips[1] = clips[1].resample(30.0)  # another frame rate: resampled for fitting
+    return clips, fit_clips(clips, n_clusters=16, n_symbols=10)
+
+
+def test_fit_clips_gives_behaviour_segments(exercise_model) -> None:  # type: ignore[no-untyped-def]
+    clips, model = exercise_model
+    assert len(model.behaviour_segments) == len(clips)
+    for c, segs in zip(clips, model.behaviour_segments):
+        # covering each clip at its own frame rate, end exclusive, readable labels
+        assert segs[0][0] == 0 and segs[-1][1] == c.n_frames
+        assert all(e0 == s1 for (_, e0, _), (s1, _, _) in zip(segs, segs[1:]))
+        assert all(lab.startswith("right: ") and "; left: " in lab for _, _, lab in segs)
+    assert all(not p.name.startswith(("move:", "static:")) for p in model.primitives)
+
+
+def test_fit_clips_single_clip_and_options() -> None:
+    from torchballet.data.synthetic_moves import synthetic_exercises
+    from torchballet.learn import fit_clips
+
+    clip = synthetic_exercises(1, seed=12, n_exercises=2)[0]
+    model = fit_clips([clip], n_clusters=12, n_symbols=8)
+    assert len(model.behaviour_segments) == 1
+    off = fit_clips([clip], n_clusters=12, n_symbols=8, behaviours=False, readable_names=False)
+    assert off.behaviour_segments == []
+    assert any(p.name.startswith(("move:", "static:")) for p in off.primitives)
+
+
+def test_behaviour_segments_survive_save_load(exercise_model, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from torchballet.learn import MotionModel
+
+    _, model = exercise_model
+    model.save(tmp_path / "m.pt")
+    back = MotionModel.load(tmp_path / "m.pt")
+    assert back.behaviour_segments == model.behaviour_segments

@@ -22,6 +22,7 @@ from sklearn.base import BaseEstimator
 from torchballet._checks import check_sequences
 from torchballet.data.clip import MotionClip
 from torchballet.errors import ConfigError, NotFittedError
+from torchballet.learn.behaviours import BehaviourConfig, find_behaviours
 from torchballet.learn.dynamics import (
     duration_stats,
     fit_linear_dynamics,
@@ -31,6 +32,7 @@ from torchballet.learn.dynamics import (
 from torchballet.learn.instances import initial_segments
 from torchballet.learn.merge import mdl_alpha, merge_primitives
 from torchballet.learn.model import MotionModel, Primitive, TrainingReport, pad_means
+from torchballet.learn.naming import behaviour_namer, primitive_names
 from torchballet.learn.quantize import symbolize
 from torchballet.learn.refine import (
     RefineResult,
@@ -97,6 +99,14 @@ class FitConfig:
             data before merging (:func:`~torchballet.learn.merge.mdl_alpha`), no
             free constant.
             ``alpha`` (0.01) would merge only exact duplicates.
+        readable_names: name each primitive by the poses it connects
+            (:func:`~torchballet.learn.naming.primitive_names`: ballet positions when
+            the held poses are ballet, otherwise arm directions); ``False`` keeps
+            the symbol names (``"move:f->g"``, ``"static:f"``).
+        behaviours: :func:`fit_clips` also finds each training clip's behaviours
+            (:func:`~torchballet.learn.behaviours.find_behaviours`), stored in
+            ``model.behaviour_segments``; :func:`fit` ignores it.
+        behaviour_config: options of the behaviour level (``None``: defaults).
     """
 
     n_clusters: int = 30
@@ -122,6 +132,9 @@ class FitConfig:
     seed: int = 0
     merge: bool = True
     merge_alpha: float | None = None
+    readable_names: bool = True
+    behaviours: bool = True
+    behaviour_config: BehaviourConfig | None = None
 
 
 def fit(
@@ -158,12 +171,7 @@ def fit(
         >>> model.transitions.shape[0] == model.n_primitives
         True
     """
-    cfg = config or FitConfig()
-    names = {f.name for f in dataclasses.fields(FitConfig)}
-    unknown = sorted(set(options) - names)
-    if unknown:
-        raise ConfigError(f"unknown fit option(s) {unknown}; valid: {sorted(names)}")
-    cfg = dataclasses.replace(cfg, **options)
+    cfg = _resolve(config, options)
     if not fps > 0:
         raise ConfigError(f"fps must be positive, got {fps}")
     seqs = check_sequences(
@@ -220,6 +228,8 @@ def fit(
     # Section 3.4: dynamics per primitive on length-normalised instances.
     inst, mask = resample_segments(data, starts, durs, ml[labels])
     d_mean, d_std, s_std = duration_stats(durs, labels, ml)
+    if cfg.readable_names:
+        prim_names = primitive_names(ref.means, prim_kinds)
     prims: list[Primitive] = []
     for k in range(k_n):  # K is a handful
         sel = labels == k
@@ -268,6 +278,15 @@ def fit(
         noise_var=noise_var,
         segment_penalty=cfg.beta / (2 * noise_var),
     )
+
+
+def _resolve(config: FitConfig | None, options: dict[str, Any]) -> FitConfig:
+    """``config`` (or the defaults) with the keyword ``options`` applied."""
+    names = {f.name for f in dataclasses.fields(FitConfig)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise ConfigError(f"unknown fit option(s) {unknown}; valid: {sorted(names)}")
+    return dataclasses.replace(config or FitConfig(), **options)
 
 
 def _merge_and_refine(
@@ -328,20 +347,64 @@ def fit_clips(clips: Sequence[MotionClip], **options: Any) -> MotionModel:
             :class:`FitConfig` fields).
 
     Returns:
-        The fitted model; ``model.training.segments[2 * i + a]`` is clip ``i``, arm ``a``.
+        The fitted model; ``model.training.segments[2 * i + a]`` is clip ``i``, arm
+        ``a``; with ``behaviours`` (default) ``model.behaviour_segments[i]`` is clip
+        ``i``'s behaviours, ``(start, end, label)`` at the clip's own frame rate.
 
     Raises:
-        ConfigError: when no clips are given.
+        ConfigError: when no clips are given, or an unknown option.
+
+    Example:
+        >>> from torchballet.data.synthetic_moves import synthetic_exercises
+        >>> clip = synthetic_exercises(1, seed=0, n_exercises=2)[0]
+        >>> model = fit_clips([clip], n_clusters=12, n_symbols=8)
+        >>> segs = model.behaviour_segments[0]
+        >>> segs[0][0], segs[-1][1] == clip.n_frames
+        (0, True)
     """
     clips = list(clips)
     if not clips:
         raise ConfigError("no clips given: fit_clips needs at least one MotionClip")
+    config = options.pop("config", None)
+    generator = options.pop("generator", None)
+    cfg = _resolve(config, options)
     fps = float(clips[0].fps)
+    same = [cc if abs(cc.fps - fps) < 1e-9 else cc.resample(fps) for cc in clips]
     seqs: list[torch.Tensor] = []
-    for c in clips:
-        cc = c if abs(c.fps - fps) < 1e-9 else c.resample(fps)
+    for cc in same:
         seqs.extend([cc.angles[:, 0], cc.angles[:, 1]])
-    return fit(seqs, fps, **options)
+    model = fit(seqs, fps, config=cfg, generator=generator)
+    if not cfg.behaviours:
+        return model
+    namer = behaviour_namer([p.name for p in model.primitives])
+    found = []
+    for i, (c, cc) in enumerate(zip(clips, same)):  # one clip at a time
+        res = find_behaviours(
+            cc.angles,
+            model.segments[2 * i : 2 * i + 2],
+            model.n_primitives,
+            fps,
+            config=cfg.behaviour_config,
+            namer=namer,
+        )
+        found.append(_at_rate(res.segments, fps, c.fps, c.n_frames))
+    return dataclasses.replace(
+        model, training=dataclasses.replace(model.training, behaviour_segments=found)
+    )
+
+
+def _at_rate(
+    segments: list[tuple[int, int, str]], fps: float, clip_fps: float, n_frames: int
+) -> list[tuple[int, int, str]]:
+    """Segments at ``fps`` converted to a clip's own frame rate, covering its frames."""
+    scale = clip_fps / fps
+    starts = [min(round(s * scale), n_frames) for s, _, _ in segments]
+    out = []
+    for j, (s, (_, _, lab)) in enumerate(zip(starts, segments)):
+        e = n_frames if j == len(starts) - 1 else starts[j + 1]
+        if e > s:
+            out.append((s, e, lab))
+    return out
 
 
 class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]

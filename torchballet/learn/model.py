@@ -203,6 +203,9 @@ class TrainingReport:
         vocabulary: the MDL words (symbol strings).
         symbol_centers: pose-symbol centres from quantisation, shape :math:`(C, J)`.
         energies: the refinement energy ``E`` (eq. 1) per segmental K-means iteration.
+        behaviour_segments: per training clip its behaviours, ``(start, end,
+            label)`` covering the clip at its frame rate, end exclusive
+            (:func:`~torchballet.learn.fit_clips`; empty from :func:`~torchballet.learn.fit`).
     """
 
     segments: list[list[tuple[int, int, int]]] = field(default_factory=list)
@@ -210,6 +213,7 @@ class TrainingReport:
     vocabulary: list[str] = field(default_factory=list)
     symbol_centers: torch.Tensor | None = None
     energies: list[float] = field(default_factory=list)
+    behaviour_segments: list[list[tuple[int, int, str]]] = field(default_factory=list)
 
 
 def pad_means(means: Sequence[torch.Tensor], dtype: torch.dtype | None = None) -> torch.Tensor:
@@ -303,6 +307,15 @@ class MotionModel:
                     raise ValueRangeError(
                         f"training.segments[{i}] has an invalid segment {(s, e, kk)} for K={k}"
                     )
+        for i, behs in enumerate(self.training.behaviour_segments):
+            ends = [0] + [e for _, e, _ in behs]
+            if any(s != e0 or e <= s for (s, e, _), e0 in zip(behs, ends)) or any(
+                not isinstance(lab, str) for _, _, lab in behs
+            ):
+                raise ValueRangeError(
+                    f"training.behaviour_segments[{i}] must be contiguous (start, end, label) "
+                    f"from frame 0 with str labels, got {behs[:3]!r}..."
+                )
         set_ = object.__setattr__
         set_(self, "primitives", prims)
         set_(self, "transitions", trans)
@@ -327,6 +340,11 @@ class MotionModel:
     def segments(self) -> list[list[tuple[int, int, int]]]:
         """``training.segments``."""
         return self.training.segments
+
+    @property
+    def behaviour_segments(self) -> list[list[tuple[int, int, str]]]:
+        """``training.behaviour_segments``: per training clip its behaviours."""
+        return self.training.behaviour_segments
 
     @property
     def sentences(self) -> list[str]:

@@ -53,6 +53,9 @@ def model_to_dict(model: MotionModel) -> dict[str, Any]:
         "vocabulary": list(tr.vocabulary),
         "sentences": list(tr.sentences),
         "energies": [float(v) for v in tr.energies],
+        "behaviour_segments": [
+            [[int(s), int(e), str(lab)] for s, e, lab in clip] for clip in tr.behaviour_segments
+        ],
         "noise_var": float(model.noise_var),
         "segment_penalty": float(model.segment_penalty),
         "free_mode": None if model.free_mode is None else dataclasses.asdict(model.free_mode),
@@ -186,6 +189,7 @@ def model_from_dict(d: object, source: str = "<dict>") -> MotionModel:
         vocabulary=r.texts("vocabulary"),
         symbol_centers=centers,
         energies=_numbers(r, "energies"),
+        behaviour_segments=_behaviours(d, source),
     )
     try:
         return MotionModel(
@@ -219,6 +223,27 @@ def _free_mode(d: dict[str, Any], source: str) -> FreeModeStats | None:
             raise ParseError(f"free_mode.{n} must be a number, got {type(v).__name__}", path=source)
         values[n] = float(v)
     return FreeModeStats(**values)
+
+
+def _behaviours(d: dict[str, Any], source: str) -> list[list[tuple[int, int, str]]]:
+    """The optional ``behaviour_segments`` entry (older files have none)."""
+    raw = d.get("behaviour_segments") or []
+    out = []
+    for i, clip in enumerate(raw if isinstance(raw, list) else [None]):
+        segs = []
+        for seg in clip if isinstance(clip, list) else [None]:
+            if not (
+                isinstance(seg, (list, tuple))
+                and len(seg) == 3
+                and isinstance(seg[2], str)
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in seg[:2])
+            ):
+                raise ParseError(
+                    f"behaviour_segments[{i}] has {seg!r}, not [start, end, label]", path=source
+                )
+            segs.append((int(seg[0]), int(seg[1]), str(seg[2])))
+        out.append(segs)
+    return out
 
 
 def _numbers(r: _Reader, key: str) -> list[float]:
