@@ -64,7 +64,8 @@ class SubstringIndex:
         sub_ids: per sentence, ``sub_ids[sid][j][i - j - 1]`` is the id of ``s[j:i]``.
         sub_np: the same as arrays, ``sub_np[sid][p, l - 1]`` the id of
             ``s[p:p + l]`` (``-1`` past the end).
-        id_len_np: ``id_len`` as a float64 array.
+        id_len_np: the lexicon price of each substring (``id_len`` times the price
+            of a letter), float64.
         log2: ``log2(u)`` for the occurrence counts ``u`` (``log2[0] = 0``).
     """
 
@@ -78,8 +79,11 @@ class SubstringIndex:
     log2: list[float]
 
     @classmethod
-    def build(cls, sentences: Sequence[str]) -> SubstringIndex:
-        """Index every substring of ``sentences`` (non-empty strings)."""
+    def build(cls, sentences: Sequence[str], letter_bits: float = 1.0) -> SubstringIndex:
+        """Index every substring of ``sentences`` (non-empty strings).
+
+        ``id_len_np`` holds each substring's lexicon price, ``letter_bits`` per letter.
+        """
         occ: Counter[str] = Counter()
         for s in sentences:
             n = len(s)
@@ -107,7 +111,7 @@ class SubstringIndex:
             id_len=id_len,
             sub_ids=sub_ids,
             sub_np=sub_np,
-            id_len_np=np.asarray(id_len, dtype=np.float64),
+            id_len_np=letter_bits * np.asarray(id_len, dtype=np.float64),
             log2=[0.0] + [math.log2(u) for u in range(1, 2 * n_max * len(sentences) + 2)],
         )
 
@@ -277,7 +281,7 @@ def dp_pass(
     m0: float,
     counts: dict[str, int],
     upper: dict[str, int],
-    lex: int,
+    lex: float,
     tables: DPTables,
     piece_uses: Counter[int] | None = None,
 ) -> tuple[float, int]:
@@ -287,7 +291,7 @@ def dp_pass(
         m0: the tangent point of ``M log M`` (any ``m0 > 0`` gives a bound).
         counts: uses of each ``V`` word so far.
         upper: an upper bound on the final uses of each ``V`` word.
-        lex: the lexicon length of ``V``.
+        lex: the lexicon price of ``V``.
         tables: the node's edge costs.
         piece_uses: if given (needs ``tables.piece_id``), filled with the number
             of uses of each new piece (by substring id) in the DP's parse.

@@ -2,12 +2,13 @@
 
 A vocabulary ``V`` with a parse of every sentence costs
 
-    DL = sum_{w in V} |w|  -  sum_i c_i log2(c_i / M),
+    DL = b sum_{w in V} |w|  -  sum_i c_i log2(c_i / M),
 
 the lengths of the distinct words plus the ideal code length of the parses
-(``c_i`` uses of word ``i``, ``M = sum_i c_i``).  Valid vocabularies are
-*substring-free* (no word is a substring of another word) and parse every
-sentence; a substring-free vocabulary parses a sentence in at most one way
+(``c_i`` uses of word ``i``, ``M = sum_i c_i``); a lexicon letter costs ``b = 1``
+in the paper's count, or ``b = log2(alphabet size)`` bits, the code's own unit.
+Valid vocabularies are *substring-free* (no word is a substring of another
+word) and parse every sentence; a substring-free vocabulary parses a sentence in at most one way
 (see :mod:`torchballet.learn.vocabulary.search`).
 """
 
@@ -19,7 +20,7 @@ from collections.abc import Sequence
 
 from torchballet.errors import ConfigError, ValueRangeError
 
-__all__ = ["description_length", "is_valid_vocabulary", "parse_sentence"]
+__all__ = ["description_length", "is_valid_vocabulary", "letter_bits_of", "parse_sentence"]
 
 EPS = 1e-9  # tolerance of the description-length comparisons of the search
 
@@ -29,24 +30,39 @@ def xlog2x(c: float) -> float:
     return c * math.log2(c) if c > 0 else 0.0
 
 
-def description_length(parses: Sequence[Sequence[str]]) -> float:
+def description_length(parses: Sequence[Sequence[str]], letter_bits: float = 1.0) -> float:
     """Description length of parses with the vocabulary of their distinct words.
 
     Args:
         parses: one sequence of words per sentence.
+        letter_bits: price of one lexicon letter: 1 in the paper's count, or
+            ``log2(alphabet size)``, the bits that spell a letter, which puts the
+            lexicon in the code's own unit (:func:`letter_bits_of`).
 
     Returns:
-        ``sum_{distinct w} |w| - sum_i c_i log2(c_i / M)``.
+        ``letter_bits * sum_{distinct w} |w| - sum_i c_i log2(c_i / M)``.
 
     Example:
         >>> description_length([["ab", "ab"], ["ab"]])
         2.0
+        >>> description_length([["ab", "ab"], ["ab"]], letter_bits=2.0)
+        4.0
     """
     counts = Counter(w for p in parses for w in p)
     total = sum(counts.values())
-    lexicon = sum(len(w) for w in counts)
+    lexicon = letter_bits * sum(len(w) for w in counts)
     code = xlog2x(total) - sum(xlog2x(c) for c in counts.values())
     return float(lexicon + code)
+
+
+def letter_bits_of(sentences: Sequence[str]) -> float:
+    """``log2`` of the number of distinct letters (at least 1): a letter's price in bits.
+
+    Example:
+        >>> letter_bits_of(["abca", "dd"])
+        2.0
+    """
+    return max(1.0, math.log2(max(1, len(set("".join(sentences))))))
 
 
 def substring_free(words: Sequence[str]) -> bool:

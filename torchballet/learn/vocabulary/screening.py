@@ -165,21 +165,23 @@ def segment_and_repair(
     index: SubstringIndex,
     cap: list[list[int]] | None,
     rounds: int = 8,
+    letter_bits: float = 1.0,
 ) -> list[list[str]]:
     """A valid vocabulary without search: Viterbi segmentation, then word splits.
 
     Each sentence is segmented by dynamic programming into candidate pieces
     (with ``cap``: substrings occurring at least twice, and letters) at a
-    per-use cost ``|w| / c + log2(M / c)``; ``c`` is the number of occurrences
-    in the first round and the number of uses of the previous round later.
-    :func:`repair` then splits words until the set is substring-free, which
-    keeps every parse valid.
+    per-use cost ``b |w| / c + log2(M / c)`` (``b`` the price of a letter); ``c``
+    is the number of occurrences in the first round and the number of uses of the
+    previous round later. :func:`repair` then splits words until the set is
+    substring-free, which keeps every parse valid.
 
     Args:
         sentences: the sentences.
         index: their substring index.
         cap: the screening caps of :func:`screen`, or ``None`` for every piece.
         rounds: the number of re-segmentation rounds.
+        letter_bits: price of a lexicon letter.
 
     Returns:
         The parses of the best round (the one-letter parses if none is better).
@@ -188,7 +190,7 @@ def segment_and_repair(
     id_word = index.id_word
     counts: Counter[str] | None = None
     best: list[list[str]] = [list(s) for s in sentences]
-    best_dl = description_length(best)
+    best_dl = description_length(best, letter_bits)
     m0 = max(sum(len(s) for s in sentences) / 3.0, 1.0)
     for _ in range(rounds):
         m = m0 if counts is None else float(sum(counts.values()))
@@ -205,7 +207,8 @@ def segment_and_repair(
                 for ln in range(1, top + 1):
                     w = id_word[row[ln - 1]]
                     c = occ[w] if counts is None else counts.get(w, 0)
-                    cost = ln / c + math.log2(m / c) if c else ln + math.log2(m)
+                    lexicon = letter_bits * ln
+                    cost = lexicon / c + math.log2(m / c) if c else lexicon + math.log2(m)
                     if base + cost < dp[j + ln]:
                         dp[j + ln] = base + cost
                         back[j + ln] = j
@@ -217,7 +220,7 @@ def segment_and_repair(
             raw.append(pieces[::-1])
         counts = Counter(w for p in raw for w in p)
         parses = repair(raw)
-        dl = description_length(parses)
+        dl = description_length(parses, letter_bits)
         if dl < best_dl - EPS:
             best, best_dl = parses, dl
     return best

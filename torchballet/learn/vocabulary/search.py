@@ -99,7 +99,8 @@ class Vocabulary:
     Attributes:
         words: the distinct words, in order of first use in the parses.
         parses: one list of words per sentence, concatenating exactly to it.
-        description_length: ``sum |w| - sum_i c_i log2(c_i / M)`` in bits/symbols.
+        description_length: ``b sum |w| - sum_i c_i log2(c_i / M)`` (``b`` the price of a
+            lexicon letter, 1 by default).
         nodes: number of search nodes expanded (a measure of the work done).
         complete: ``True`` when the search ran to the end (no node or time limit
             hit): then, without screening, ``description_length`` is the global
@@ -122,7 +123,7 @@ class _Node(NamedTuple):
     counts: dict[str, int]
     M: int
     S: float
-    lex: int
+    lex: float
     stretches: list[Stretch]
     options: list[str]
     lower_bound: float
@@ -141,8 +142,10 @@ class _Search:
         incumbent: list[str] | None = None,
         time_limit: float | None = None,
         split_uses: int | None = None,
+        letter_bits: float = 1.0,
     ) -> None:
         self.sentences = sentences
+        self.letter_bits = letter_bits
         self.split_uses = split_uses
         self.node_limit = node_limit
         self.deadline = None if time_limit is None else time.perf_counter() + time_limit
@@ -151,7 +154,7 @@ class _Search:
         self.leaves = 0
         self._pass_end: int | None = None
         self.exhausted = False
-        self.index = SubstringIndex.build(sentences)
+        self.index = SubstringIndex.build(sentences, letter_bits)
         self.screened = _screening.screen(sentences, self.index.occ) if screening else None
         self.allowed = None if self.screened is None else self.screened.allowed
         # Incumbent: the one-letter vocabulary is always valid.
@@ -159,13 +162,13 @@ class _Search:
         for s in sentences:
             text_counts.update(s)
         self.best_words: list[str] = sorted(text_counts)
-        self.best_cost = description_length([list(s) for s in sentences])
+        self.best_cost = description_length([list(s) for s in sentences], letter_bits)
         self.best_m = sum(len(s) for s in sentences)
         if incumbent is not None:
             parses = [parse_sentence(s, incumbent) for s in sentences]
             if all(p is not None for p in parses) and substring_free(incumbent):
                 ok = [p for p in parses if p is not None]
-                cost = description_length(ok)
+                cost = description_length(ok, letter_bits)
                 if cost < self.best_cost:
                     self.best_cost, self.best_words = cost, list(incumbent)
                     self.best_m = sum(len(p) for p in ok)
@@ -177,7 +180,7 @@ class _Search:
         if any(p is None for p in parses) or not substring_free(words):
             return
         ok = [p for p in parses if p is not None]
-        cost = description_length(ok)
+        cost = description_length(ok, self.letter_bits)
         if cost < self.best_cost - EPS:
             self.best_cost, self.best_words = cost, words
             self.best_m = sum(len(p) for p in ok)
@@ -185,7 +188,7 @@ class _Search:
     def root(self) -> _Node | None:
         """The root node: nothing parsed yet (``None`` if it is already cut)."""
         regions = [(i, 0, len(s)) for i, s in enumerate(self.sentences)]
-        return self._expand([], frozenset(), {}, 0, 0.0, 0, regions, frozenset())
+        return self._expand([], frozenset(), {}, 0, 0.0, 0.0, regions, frozenset())
 
     def run(self) -> None:
         """The complete branch and bound (exact unless a node or time limit stops it)."""
@@ -238,7 +241,7 @@ class _Search:
             counts_w,
             node.M,
             node.S,
-            node.lex + len(w),
+            node.lex + self.letter_bits * len(w),
             node.stretches,
             node.forbidden,
         )
@@ -293,7 +296,7 @@ class _Search:
         counts: dict[str, int],
         M: int,
         S: float,
-        lex: int,
+        lex: float,
         regions: list[Stretch],
         forbidden: frozenset[str],
     ) -> _Node | None:
@@ -389,7 +392,7 @@ class _Search:
                 if len(opts) < best_n:
                     best_n, best_opts = len(opts), opts
             n_tokens_lb += min_tokens(occ, lo, hi)
-        lex_lb = max(min_len_lb, len(r_letters - set("".join(V))))
+        lex_lb = self.letter_bits * max(min_len_lb, len(r_letters - set("".join(V))))
         # Bound 1 (concavity of the code length).
         code_lb = concave_code_bound(M, S, max(n_tokens_lb, t), t, counts)
         bound = self.best_cost - EPS
@@ -448,12 +451,17 @@ class _Search:
 
 
 def _screened_search(
-    sentences: list[str], node_limit: int | None, time_limit: float | None
+    sentences: list[str],
+    node_limit: int | None,
+    time_limit: float | None,
+    letter_bits: float = 1.0,
 ) -> _Search:
     """The screened heuristic: segment-and-repair incumbent, then one guided dive."""
-    search = _Search(sentences, True, node_limit, time_limit=time_limit)
+    search = _Search(sentences, True, node_limit, time_limit=time_limit, letter_bits=letter_bits)
     assert search.screened is not None
-    parses = _screening.segment_and_repair(sentences, search.index, search.screened.cap)
+    parses = _screening.segment_and_repair(
+        sentences, search.index, search.screened.cap, letter_bits=letter_bits
+    )
     search.offer([w for p in parses for w in p])
     budget = _screening.dive_budget(sum(len(s) for s in sentences), node_limit)
     if budget is None:
@@ -480,10 +488,11 @@ def mdl_vocabulary(
     *,
     node_limit: int | None = None,
     time_limit: float | None = None,
+    letter_bits: float = 1.0,
 ) -> Vocabulary:
     """Minimum-description-length vocabulary of the sentences (Sec. 3.2).
 
-    Minimises ``DL = sum_{w in V} |w| - sum_i c_i log2(c_i / M)`` over
+    Minimises ``DL = b sum_{w in V} |w| - sum_i c_i log2(c_i / M)`` over
     substring-free vocabularies ``V`` that parse every sentence (parses are then
     unique, see the module docstring).
 
@@ -496,6 +505,10 @@ def mdl_vocabulary(
             vocabulary found so far is returned (no longer guaranteed optimal;
             ``complete`` is then ``False``).
         time_limit: optional cap on the search time in seconds, same effect.
+        letter_bits: ``b``, the price of one lexicon letter: 1 (the paper's
+            count) or ``log2`` of the alphabet size
+            (:func:`~torchballet.learn.vocabulary.description_length.letter_bits_of`),
+            the lexicon in bits like the code.
 
     Returns:
         :class:`Vocabulary` with the words, the parse of every sentence and the
@@ -515,16 +528,23 @@ def mdl_vocabulary(
         raise ConfigError(f"node_limit must be >= 1 or None, got {node_limit}")
     if time_limit is not None and not time_limit > 0:
         raise ConfigError(f"time_limit must be > 0 or None, got {time_limit}")
+    if not (
+        isinstance(letter_bits, (int, float)) and math.isfinite(letter_bits) and letter_bits > 0
+    ):
+        raise ConfigError(f"letter_bits must be a positive number, got {letter_bits!r}")
     if screening:
-        search = _screened_search(sents, node_limit, time_limit)
+        search = _screened_search(sents, node_limit, time_limit, letter_bits)
         complete = search.exhausted
     else:
         t_start = time.perf_counter()
         # Warm start (any valid vocabulary only tightens the bound, the result
         # stays exact): the screened heuristic, or the sentences themselves.
-        warm = _screened_search(sents, node_limit, None if time_limit is None else 0.5 * time_limit)
+        warm = _screened_search(
+            sents, node_limit, None if time_limit is None else 0.5 * time_limit, letter_bits
+        )
         incumbent, nodes0 = warm.best_words, warm.nodes
-        if substring_free(sents) and description_length([[s] for s in sents]) < warm.best_cost:
+        whole = description_length([[s] for s in sents], letter_bits)
+        if substring_free(sents) and whole < warm.best_cost:
             incumbent = list(dict.fromkeys(sents))
         remaining = None
         if time_limit is not None:
@@ -536,6 +556,7 @@ def mdl_vocabulary(
             incumbent=incumbent,
             time_limit=remaining,
             split_uses=SPLIT_USES,
+            letter_bits=letter_bits,
         )
         search.run()
         search.nodes += nodes0
@@ -555,7 +576,7 @@ def mdl_vocabulary(
     return Vocabulary(
         words=words,
         parses=parses,
-        description_length=description_length(parses),
+        description_length=description_length(parses, letter_bits),
         nodes=search.nodes,
         complete=complete,
     )
