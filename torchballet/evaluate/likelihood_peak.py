@@ -114,8 +114,13 @@ def run_condition(
     """Render one video of ``poses`` and score all perturbations on every frame."""
     body = ArmBody()
     camera = Camera.fit_to_image(body, height, width, yaw=math.radians(cond.yaw_deg))
-    frames = render_world(cond.world, poses, body, camera, height=height, width=width,
-                          seed=seed)
+    # one render per pose: the studied poses are not consecutive frames, so a world's
+    # motion blur must not smear one pose into the next (same seed: same room)
+    frames = torch.cat([
+        render_world(cond.world, poses[f : f + 1], body, camera, height=height, width=width,
+                     seed=seed)
+        for f in range(poses.shape[0])
+    ])
     lik = ImageLikelihood(body, camera, config)
     lik.fit_appearance(frames[0], poses[0])
     n_d = deltas_deg.shape[0]
