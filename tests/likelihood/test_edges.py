@@ -106,3 +106,25 @@ def test_unknown_detector():
         canny_edges(rectangle_frame()[None], detector="sobel")
     with pytest.raises(ConfigError, match="opencv, kornia"):
         detect_segments(rectangle_frame()[None], detector="sobel")
+
+
+def test_contrast_weights_keep_silhouette_edges_only():
+    from torchballet.likelihood.edges import contrast_weights
+
+    prob = torch.zeros(1, 1, 60, 60)
+    prob[..., 10:50, 20:40] = 1.0  # a foreground bar
+    segs = torch.tensor([[
+        [19.5, 15.0, 19.5, 45.0],  # the bar's left silhouette edge
+        [25.0, 30.0, 35.0, 30.0],  # an edge inside the bar (clothing texture)
+        [45.0, 5.0, 55.0, 55.0],  # an edge in the background (clutter)
+        [0.0, 0.0, 0.0, 0.0],  # padding
+    ]])
+    mask = torch.tensor([[True, True, True, False]])
+    w = contrast_weights(SegmentSet(segs, mask), prob, offset=3.0)
+    assert w.shape == (1, 4)
+    assert float(w[0, 0]) > 0.9
+    assert float(w[0, 1:].max()) < 1e-6
+    with pytest.raises(ConfigError):
+        contrast_weights(SegmentSet(segs, mask), prob, offset=0.0)
+    with pytest.raises(ShapeError):
+        contrast_weights(SegmentSet(segs, mask), prob[0])

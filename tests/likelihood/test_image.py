@@ -13,6 +13,7 @@ from torchballet.likelihood.image import (
     ImageLikelihoodConfig,
     LikelihoodTerms,
     Observation,
+    scale_widths,
 )
 
 BODY = ArmBody()
@@ -22,17 +23,19 @@ POSE = torch.tensor([[0.3, 0.2, 0.4, 0.8], [0.1, -0.3, 0.2, 0.5]])
 LIMB_COLOURS = [(0.9, 0.3, 0.2), (0.9, 0.8, 0.3), (0.3, 0.8, 0.3), (0.8, 0.3, 0.8)]
 
 
-def draw_figure(angles, seed=0, noise=0.02):
+def draw_figure(angles, seed=0, noise=0.02, thickness=1.0, colours=LIMB_COLOURS, wall=0.25,
+                cam=CAM, size=(H, W)):
     """A frame with the torso box and the four limbs as filled polygons (OpenCV)."""
     rng = np.random.default_rng(seed)
-    img = np.full((H, W, 3), 0.25, np.float32)
-    torso = torso_lines(BODY, CAM)[:, 0].numpy()
+    img = np.full((*size, 3), wall, np.float32)
+    torso = torso_lines(BODY, cam)[:, 0].numpy()
     cv2.fillPoly(img, [np.round(torso).astype(np.int32)], (0.2, 0.5, 0.8))
-    proj = project_limbs(angles[None].double(), BODY, CAM)
+    proj = project_limbs(angles[None, None].double(), BODY, cam)
+    proj = scale_widths(proj, torch.full((1, 1, 4), thickness, dtype=torch.float64))
     for limb in range(4):
-        b = proj.boundaries[0, limb].numpy()
+        b = proj.boundaries[0, 0, limb].numpy()
         poly = np.array([b[0, 0], b[0, 1], b[1, 1], b[1, 0]])
-        cv2.fillPoly(img, [np.round(poly).astype(np.int32)], LIMB_COLOURS[limb])
+        cv2.fillPoly(img, [np.round(poly).astype(np.int32)], colours[limb])
     img += rng.normal(0, noise, img.shape).astype(np.float32)
     return torch.from_numpy(np.clip(img, 0, 1)).permute(2, 0, 1).contiguous()
 
@@ -56,14 +59,31 @@ def test_smoke(fitted):
     assert terms.edge.shape == terms.texture.shape == (2, 5)
     assert terms.edge_limbs.shape == terms.texture_limbs.shape == (2, 5, 4)
     assert terms.length_ratio.shape == (2, 5, 4)
-    assert lik.reference_ is not None and lik.reference_.shape == (4, 6, 27)
+    assert lik.reference_ is not None and lik.reference_.shape == (1, 4, 6, 27)
+    assert lik.background_ is not None and lik.background_.mean.shape == (1, 3, H, W)
+    assert lik.appearance_ is not None and lik.appearance_.histogram.shape == (1, 4, 512)
+    assert obs.log_ratio is not None and obs.log_ratio.shape == (2, 4, H, W)
+    assert obs.foreground is not None and obs.foreground.shape == (2, 1, H, W)
 
 
 def test_exception(fitted):
     lik, frame = fitted
     obs = lik.prepare(frame[None])
     with pytest.raises(NotFittedError):
-        ImageLikelihood(BODY, CAM).log_likelihood(POSE[None, None], obs)
+        ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(texture_model="kl")).log_likelihood(
+            POSE[None, None], obs
+        )
+    with pytest.raises(NotFittedError):
+        ImageLikelihood(BODY, CAM).prepare(frame[None])
+    with pytest.raises(NotFittedError):
+        ImageLikelihood(BODY, CAM).update(frame[None], POSE[None], torch.ones(1, 2))
+    with pytest.raises(ShapeError):
+        lik.update(frame[None], POSE[None], torch.ones(1, 3))
+    with pytest.raises(ShapeError):
+        lik.prepare(torch.zeros(1, 3, H + 1, W))  # not the size it was initialised on
+    kl_obs = lik.with_config(ImageLikelihoodConfig(texture_model="kl")).prepare(frame[None])
+    with pytest.raises(ShapeError, match="ratio"):
+        lik.log_likelihood(POSE[None, None], kl_obs)
     with pytest.raises(ShapeError):
         lik.log_likelihood(POSE[None], obs)  # (1, 2, 4): no particle axis
     with pytest.raises(ShapeError, match="B=2"):
@@ -88,6 +108,12 @@ def test_exception(fitted):
         ImageLikelihoodConfig(canny_low=0.3, canny_high=0.2)
     with pytest.raises(ConfigError, match="opencv, kornia"):
         ImageLikelihoodConfig(edge_detector="sobel")
+    with pytest.raises(ConfigError, match="ratio, kl"):
+        ImageLikelihoodConfig(texture_model="chi2")
+    for bad in ({"bg_rate": 1.5}, {"fg_uniform": 0.0}, {"colour_bins": 1}, {"bg_window": 4},
+                {"bg_inpaint_weight": 1.0}, {"width_scales": ()}, {"ratio_clip": 0.0}):
+        with pytest.raises(ConfigError):
+            ImageLikelihoodConfig(**bad)
 
 
 def test_true_pose_scores_best(fitted, seed):
@@ -112,8 +138,7 @@ def test_edges_alone_and_texture_alone(fitted):
     t = lik.terms(angles, obs)
     combined = lik.log_likelihood(angles, obs, distortion=False)
     torch.testing.assert_close(t.edge + t.texture, combined)
-    edge_only = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(texture_weight=0.0))
-    edge_only.reference_ = lik.reference_
+    edge_only = lik.with_config(ImageLikelihoodConfig(ratio_weight=0.0))
     torch.testing.assert_close(edge_only.log_likelihood(angles, obs, distortion=False), t.edge)
 
 
@@ -153,13 +178,77 @@ def test_batching_equivalence(fitted, two_videos, seed):
                     torch.testing.assert_close(batched[b, p], one[0, 0], atol=1e-4, rtol=1e-5)
 
 
-def test_gradcheck(fitted):
+@pytest.mark.parametrize("texture_model", ["ratio", "kl"])
+def test_gradcheck(fitted, texture_model):
     lik, frame = fitted
+    lik = lik.with_config(ImageLikelihoodConfig(texture_model=texture_model))
     obs = lik.prepare(frame[None])
     g = torch.Generator().manual_seed(3)
     angles = POSE.double() + 0.05 * torch.randn(1, 2, 2, 4, generator=g, dtype=torch.float64)
     angles.requires_grad_()
-    assert torch.autograd.gradcheck(lambda a: lik.log_likelihood(a, obs), (angles,), atol=1e-5)
+    assert torch.autograd.gradcheck(
+        lambda a: lik.log_likelihood_arms(a, obs), (angles,), atol=1e-5
+    )
+
+
+def test_one_model_per_video(seed):
+    """Each video of a batch learns its own background and colours, as if alone."""
+    other = [(0.2, 0.3, 0.9), (0.3, 0.3, 0.95), (0.9, 0.2, 0.9), (0.8, 0.3, 0.8)]
+    frames = torch.stack([draw_figure(POSE, seed), draw_figure(POSE, seed, colours=other,
+                                                                wall=0.6)])
+    poses = POSE.expand(2, 2, 4)
+    both = ImageLikelihood(BODY, CAM)
+    both.initialize(frames, poses)
+    assert both.background_ is not None and both.background_.batch_size == 2
+    assert both.appearance_ is not None and both.appearance_.batch_size == 2
+    assert not torch.allclose(both.appearance_.histogram[0], both.appearance_.histogram[1])
+    g = torch.Generator().manual_seed(seed)
+    later = torch.stack([draw_figure(POSE + 0.1, seed + 1),
+                         draw_figure(POSE + 0.1, seed + 1, colours=other, wall=0.6)])
+    est = poses + 0.1 + 0.02 * torch.randn(2, 2, 4, generator=g)
+    conf = torch.tensor([[0.9, 0.8], [0.7, 0.95]])
+    both.update(later, est, conf)
+    angles = POSE + 0.2 * torch.randn(2, 6, 2, 4, generator=g)
+    batched = both.log_likelihood_arms(angles, both.prepare(later))
+    for b in range(2):
+        alone = ImageLikelihood(BODY, CAM)
+        alone.initialize(frames[b : b + 1], poses[b : b + 1])
+        alone.update(later[b : b + 1], est[b : b + 1], conf[b : b + 1])
+        single = alone.log_likelihood_arms(angles[b : b + 1], alone.prepare(later[b : b + 1]))
+        torch.testing.assert_close(batched[b], single[0], atol=1e-4, rtol=1e-5)
+
+
+@pytest.mark.parametrize("thickness", [0.7, 1.0, 1.4])
+def test_fitted_widths_follow_the_video(thickness):
+    cam = Camera.fit_to_image(BODY, 240, 320)
+    frame = draw_figure(POSE, thickness=thickness, cam=cam, size=(240, 320))
+    lik = ImageLikelihood(BODY, cam).fit_appearance(frame, POSE)
+    assert lik.radius_scale_ is not None and lik.radius_scale_.shape == (1, 4)
+    assert float((lik.radius_scale_ - thickness).abs().max()) <= 0.15, lik.radius_scale_
+    fixed = ImageLikelihood(BODY, cam, ImageLikelihoodConfig(fit_widths=False))
+    assert fixed.fit_appearance(frame, POSE).radius_scale_ is None
+
+
+def test_update_follows_a_lighting_change():
+    """After dimmer frames are learned, the background explains a dim frame better."""
+    config = ImageLikelihoodConfig(gain_compensation=False)
+    lik = ImageLikelihood(BODY, CAM, config).fit_appearance(draw_figure(POSE), POSE)
+    dim = (draw_figure(POSE, seed=3) * 0.6).clamp(0, 1)
+    before = lik.background_log_density(dim[None])
+    for k in range(30):
+        lik.update((draw_figure(POSE, seed=10 + k) * 0.6)[None], POSE[None], torch.ones(1, 2))
+    after = lik.background_log_density(dim[None])
+    assert float(after.median()) > float(before.median()) + 5.0
+
+
+def test_gain_compensation_absorbs_a_global_dimming():
+    lik = ImageLikelihood(BODY, CAM).fit_appearance(draw_figure(POSE), POSE)
+    same = lik.background_log_density(draw_figure(POSE, seed=3)[None])
+    dim = lik.background_log_density((draw_figure(POSE, seed=3) * 0.7).clamp(0, 1)[None])
+    off = lik.with_config(ImageLikelihoodConfig(gain_compensation=False))
+    dim_off = off.background_log_density((draw_figure(POSE, seed=3) * 0.7).clamp(0, 1)[None])
+    assert float(dim.median()) > float(dim_off.median()) + 5.0
+    assert abs(float(dim.median()) - float(same.median())) < 1.5
 
 
 def test_chunks_agree_with_one_pass(fitted, seed):
@@ -167,8 +256,7 @@ def test_chunks_agree_with_one_pass(fitted, seed):
     obs = lik.prepare(frame[None])
     g = torch.Generator().manual_seed(seed)
     angles = POSE + 0.1 * torch.randn(1, 10, 2, 4, generator=g)
-    chunked = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(chunk_size=3))
-    chunked.reference_ = lik.reference_
+    chunked = lik.with_config(ImageLikelihoodConfig(chunk_size=3))
     for distortion in (False, True):
         torch.testing.assert_close(
             chunked.log_likelihood(angles, obs, distortion=distortion),
@@ -182,8 +270,7 @@ def test_chunks_agree_with_one_pass(fitted, seed):
 
 def test_edge_detectors_give_similar_likelihoods(fitted, seed):
     lik, frame = fitted
-    other = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(edge_detector="kornia"))
-    other.reference_ = lik.reference_
+    other = lik.with_config(ImageLikelihoodConfig(edge_detector="kornia"))
     obs, obs_k = lik.prepare(frame[None]), other.prepare(frame[None])
     assert obs.edges.shape == obs_k.edges.shape
     g = torch.Generator().manual_seed(seed)

@@ -5,27 +5,13 @@ A small, fast version of scripts/study_likelihood_peak.py (whose functions it us
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 import torch
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "study_likelihood_peak.py"
+import torchballet.evaluate.likelihood_peak as study
 
-
-def load_study():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("study_likelihood_peak", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-study = load_study()
 DELTAS = torch.tensor([-20.0, -10.0, 0.0, 10.0, 20.0])
 
 
@@ -38,7 +24,9 @@ def one_thread() -> Iterator[None]:
     torch.set_num_threads(before)
 
 
-@pytest.mark.parametrize("style,yaw", [("default", 0.0), ("alt", 0.0), ("default", 45.0)])
+@pytest.mark.parametrize(
+    "style,yaw", [("studio", 0.0), ("studio", 45.0)]
+)
 def test_truth_beats_one_angle_perturbations(style: str, yaw: float, seed: int) -> None:
     poses, source = study.study_poses(3, seed, clip_frames=300)
     assert source == "synthetic_ballet_clip"

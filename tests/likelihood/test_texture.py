@@ -93,3 +93,32 @@ def test_gradcheck_block_histograms_three_bins():
     pts = torch.rand(1, 2, 3, 4, 2, dtype=torch.float64, generator=g) * 8 + 1
     pts.requires_grad_()
     assert torch.autograd.gradcheck(lambda p: block_histograms(feats, p, bins=3), (pts,))
+
+
+def test_colour_histogram_and_density(seed):
+    from torchballet.likelihood.texture import colour_bin_index, colour_histogram, histogram_density
+
+    g = torch.Generator().manual_seed(seed)
+    feats = torch.rand(2, 3, 16, 16, generator=g)
+    weights = torch.zeros(2, 2, 16, 16)
+    weights[:, 0] = 1.0  # map 1 stays empty: the uniform histogram
+    hist = colour_histogram(feats, weights, 4)
+    assert hist.shape == (2, 2, 64)
+    torch.testing.assert_close(hist.sum(-1), torch.ones(2, 2))
+    torch.testing.assert_close(hist[:, 1], torch.full((2, 64), 1 / 64))
+    # without smoothing, the histogram counts the pixels' hard bins
+    raw = colour_histogram(feats, weights, 4, smooth=False)
+    idx = colour_bin_index(feats, 4)
+    counts = torch.stack([torch.bincount(i.flatten(), minlength=64) for i in idx]).float()
+    torch.testing.assert_close(raw[:, 0], counts / 256)
+    # a density per unit colour volume: its mean over uniform colours is about 1
+    probe = torch.rand(2, 3, 64, 64, generator=g)
+    dens = histogram_density(hist, probe, 4)
+    assert dens.shape == (2, 2, 64, 64)
+    assert abs(float(dens[:, 0].mean()) - 1.0) < 0.15
+    with pytest.raises(ConfigError):
+        colour_bin_index(feats, 0)
+    with pytest.raises(ShapeError):
+        colour_histogram(feats, torch.ones(1, 2, 16, 16), 4)
+    with pytest.raises(ShapeError):
+        histogram_density(torch.ones(2, 2, 27), feats, 4)

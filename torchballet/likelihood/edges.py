@@ -21,11 +21,18 @@ import cv2
 import kornia
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from torchballet._checks import check_finite, check_shape
 from torchballet.errors import ConfigError, ShapeError
 
-__all__ = ["EDGE_DETECTORS", "SegmentSet", "canny_edges", "detect_segments"]
+__all__ = [
+    "EDGE_DETECTORS",
+    "SegmentSet",
+    "canny_edges",
+    "detect_segments",
+    "contrast_weights",
+]
 
 #: Names of the Canny implementations :func:`canny_edges` accepts.
 EDGE_DETECTORS = ("opencv", "kornia")
@@ -217,3 +224,54 @@ def segments_from_edges(
     return SegmentSet(
         segments=torch.from_numpy(segments).to(device), mask=torch.from_numpy(mask).to(device)
     )
+
+
+def contrast_weights(
+    segments: SegmentSet, probability: torch.Tensor, *, offset: float = 3.0, n_points: int = 5
+) -> torch.Tensor:
+    """How much each segment separates foreground from background.
+
+    An arm's silhouette edge has the arm on one side and the background on the other;
+    an edge of the clothing's own texture has the arm on both sides, an edge of the
+    room's clutter the background on both. Along each segment, ``n_points`` points are
+    read on the foreground probability map ``offset`` pixels to either side; the
+    weight is the mean absolute difference of the two sides, in ``[0, 1]``.
+
+    Args:
+        segments: the frames' :class:`SegmentSet`, ``(B, S, 4)``.
+        probability: foreground probability per pixel, shape :math:`(B, 1, H, W)`.
+        offset: distance of the side points from the segment, pixels.
+        n_points: points along each segment.
+
+    Returns:
+        weights in ``[0, 1]`` with shape :math:`(B, S)` (0 for padding).
+
+    Example:
+        >>> prob = torch.zeros(1, 1, 40, 40)
+        >>> prob[..., :, :20] = 1.0  # foreground on the left half
+        >>> seg = SegmentSet(torch.tensor([[[19.5, 5.0, 19.5, 35.0], [5.0, 30.0, 15.0, 30.0]]]),
+        ...                  torch.tensor([[True, True]]))
+        >>> contrast_weights(seg, prob).round(decimals=2)
+        tensor([[1., 0.]])
+    """
+    check_shape(probability, (segments.segments.shape[0], 1, None, None), "probability")
+    if n_points < 1 or not offset > 0:
+        raise ConfigError(f"need n_points >= 1 and offset > 0, got {n_points}, {offset}")
+    seg = segments.segments.to(probability.dtype)
+    nb, ns = seg.shape[:2]
+    h, w = probability.shape[-2:]
+    start, end = seg[..., :2], seg[..., 2:]
+    vec = end - start
+    length = torch.sqrt((vec * vec).sum(-1, keepdim=True) + 1e-6)
+    normal = torch.stack([-vec[..., 1], vec[..., 0]], dim=-1) / length  # (B, S, 2)
+    frac = (torch.arange(n_points, dtype=seg.dtype, device=seg.device) + 0.5) / n_points
+    pts = start[:, :, None] + frac[None, None, :, None] * vec[:, :, None]  # (B, S, n, 2)
+    side = torch.tensor([1.0, -1.0], dtype=seg.dtype, device=seg.device).reshape(2, 1, 1, 1, 1)
+    both = pts[None] + side * offset * normal[None, :, :, None]  # (2, B, S, n, 2)
+    scale = torch.tensor([2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=seg.dtype,
+                         device=seg.device)
+    grid = (both.permute(1, 0, 2, 3, 4).reshape(nb, 1, 2 * ns * n_points, 2)) * scale - 1.0
+    vals = F.grid_sample(probability, grid, mode="bilinear", padding_mode="border",
+                         align_corners=True).reshape(nb, 2, ns, n_points)
+    contrast = (vals[:, 0] - vals[:, 1]).abs().mean(-1)
+    return contrast * segments.mask.to(contrast.dtype)

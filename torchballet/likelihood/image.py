@@ -38,7 +38,9 @@ from torchballet.likelihood.background import (
     brightness_gain,
     fit_background,
     limb_distance,
+    noise_std,
     select_videos,
+    torso_distance,
     update_background,
 )
 from torchballet.likelihood.distortion import apply_distortion
@@ -53,6 +55,7 @@ from torchballet.likelihood.foreground import (
     AppearanceModel,
     fit_foreground,
     foreground_probability,
+    gaussian_blur,
     log_ratio_maps,
     ratio_texture_log_likelihood,
     update_foreground,
@@ -71,6 +74,7 @@ __all__ = [
     "Observation",
     "LikelihoodTerms",
     "ImageLikelihood",
+    "scale_widths",
 ]
 
 #: Names of the texture terms :class:`ImageLikelihoodConfig` accepts.
@@ -133,12 +137,26 @@ class ImageLikelihoodConfig:
             colour model.
         ratio_weight: weight of the ``"ratio"`` texture term.
         ratio_clip: soft bound on a block's mean log ratio.
+        ratio_blur: Gaussian blur of the log-ratio maps, in units of the upper arm's
+            image radius (0: none): the clothing's own pattern (stripes, dots) then
+            does not make a block's value depend on where its few samples fall.
         edge_contrast: weight each line segment by the foreground / background
             contrast across it, so texture edges inside the clothing and edges of the
             room's clutter count little.
         edge_contrast_floor: least weight of a segment with no contrast.
         edge_contrast_offset: distance of the contrast samples from a segment, in
             units of the upper arm's image radius.
+        bg_exclude_torso: keep the torso box out of the background (it wears the
+            arms' clothing: learned as background, it would explain an arm in front of
+            it as well as itself).
+        bg_inpaint_weight: the pixels hidden by the arms in the first frame start as
+            their surroundings filled in, with this much trust (0: unknown, left to
+            the global background histogram).
+        fit_widths: at :meth:`ImageLikelihood.initialize`, fit each video's upper-arm and
+            forearm widths (a factor on the body's radii) to the first frame's edges at
+            the known pose; the model lines then sit on the video's own silhouette.
+        width_scales: the candidate factors.
+        width_prior: standard deviation of the log factor's prior (centred on 1).
     """
 
     canny_low: float = 0.08
@@ -177,9 +195,15 @@ class ImageLikelihoodConfig:
     fg_inset: float = 1.0
     ratio_weight: float = 1.0
     ratio_clip: float = 3.0
+    ratio_blur: float = 0.0
     edge_contrast: bool = True
     edge_contrast_floor: float = 0.2
     edge_contrast_offset: float = 0.4
+    bg_exclude_torso: bool = True
+    bg_inpaint_weight: float = 0.5
+    fit_widths: bool = True
+    width_scales: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8)
+    width_prior: float = 0.3
 
     def __post_init__(self) -> None:
         positive = {
@@ -241,8 +265,18 @@ class ImageLikelihoodConfig:
                 f"need colour_bins >= 2 and an odd bg_window >= 1, got {self.colour_bins}, "
                 f"{self.bg_window}"
             )
-        if self.bg_margin < 0 or self.fg_inset < 0 or self.ratio_weight < 0:
-            raise ConfigError("bg_margin, fg_inset and ratio_weight must be >= 0")
+        if self.bg_margin < 0 or self.fg_inset < 0 or self.ratio_weight < 0 or self.ratio_blur < 0:
+            raise ConfigError("bg_margin, fg_inset, ratio_weight and ratio_blur must be >= 0")
+        if not 0.0 <= self.bg_inpaint_weight < 1.0:
+            raise ConfigError(
+                f"ImageLikelihoodConfig.bg_inpaint_weight must be in [0, 1), got "
+                f"{self.bg_inpaint_weight}"
+            )
+        if not self.width_scales or min(self.width_scales) <= 0 or not self.width_prior > 0:
+            raise ConfigError(
+                f"width_scales must be positive factors and width_prior > 0, got "
+                f"{self.width_scales}, {self.width_prior}"
+            )
 
     @property
     def needs_background(self) -> bool:
@@ -300,6 +334,43 @@ class LikelihoodTerms(NamedTuple):
     length_ratio: torch.Tensor
 
 
+def scale_widths(proj: LimbProjection, scale: torch.Tensor) -> LimbProjection:
+    """Widen or narrow projected limbs about their axes.
+
+    The boundary lines and the texture samples lie at ``axis + offset * normal``;
+    both offsets are multiplied by the factor, the axes stay.
+
+    Args:
+        proj: the :class:`~torchballet.body.projection.LimbProjection` of poses
+            ``(B, P)``.
+        scale: factors on the limbs' radii broadcastable to :math:`(B, P, 4)`.
+
+    Returns:
+        the scaled :class:`~torchballet.body.projection.LimbProjection`.
+
+    Example:
+        >>> cam = Camera.fit_to_image(ArmBody(), 60, 80)
+        >>> proj = project_limbs(torch.zeros(1, 3, 2, 4), ArmBody(), cam)
+        >>> wide = scale_widths(proj, torch.full((1, 1, 4), 2.0))
+        >>> bool(torch.allclose(wide.axes, proj.axes)), wide.samples.shape
+        (True, torch.Size([1, 3, 4, 6, 9, 2]))
+    """
+    s = scale.to(proj.boundaries.dtype)
+    axes = proj.axes  # (B, P, 4, end, uv)
+    centre = axes.unsqueeze(-3)  # (B, P, 4, 1, end, uv)
+    boundaries = centre + s[..., None, None, None] * (proj.boundaries - centre)
+    start = axes[..., 0, :]
+    vec = axes[..., 1, :] - start
+    normal = torch.stack([-vec[..., 1], vec[..., 0]], dim=-1)
+    normal = normal / torch.sqrt((normal * normal).sum(-1, keepdim=True) + 1e-6)
+    n = normal[..., None, None, :]  # (B, P, 4, 1, 1, uv)
+    rel = proj.samples - start[..., None, None, :]
+    across = (rel * n).sum(-1, keepdim=True) * n
+    samples = proj.samples + (s[..., None, None, None] - 1.0) * across
+    return LimbProjection(axes=axes, boundaries=boundaries, length_ratio=proj.length_ratio,
+                          samples=samples)
+
+
 class ImageLikelihood(MeasurementModel):
     """Edge (virtual springs) x texture likelihood of arm poses, adapting to each video.
 
@@ -316,6 +387,8 @@ class ImageLikelihood(MeasurementModel):
             (:class:`~torchballet.likelihood.foreground.AppearanceModel`), likewise.
         reference_: reference block histograms of the ``"kl"`` texture term, shape
             :math:`(B, 4, n_blocks, bins^3)`, fixed after :meth:`initialize`.
+        radius_scale_: each video's factor on the four limbs' radii, :math:`(B, 4)`
+            (ones unless ``fit_widths``).
 
     Example:
         >>> body = ArmBody()
@@ -338,6 +411,7 @@ class ImageLikelihood(MeasurementModel):
         self.reference_: torch.Tensor | None = None
         self.background_: BackgroundModel | None = None
         self.appearance_: AppearanceModel | None = None
+        self.radius_scale_: torch.Tensor | None = None
 
     def with_config(self, config: ImageLikelihoodConfig) -> ImageLikelihood:
         """Another likelihood of the same body and camera sharing this one's learned state."""
@@ -345,17 +419,37 @@ class ImageLikelihood(MeasurementModel):
         other.reference_ = self.reference_
         other.background_ = self.background_
         other.appearance_ = self.appearance_
+        other.radius_scale_ = self.radius_scale_
         return other
 
     # -- projection ---------------------------------------------------------------
     def project(self, angles: torch.Tensor) -> LimbProjection:
-        """Project the limbs with this likelihood's block grid (see ``project_limbs``)."""
+        """Project the limbs with this likelihood's block grid and fitted widths.
+
+        Args:
+            angles: radians :math:`(B, P, A=2, J=4)` (or any ``(..., 2, 4)`` when no
+                widths are fitted).
+
+        Returns:
+            the :class:`~torchballet.body.projection.LimbProjection` (see
+            ``project_limbs``), boundary lines and samples widened or narrowed by
+            :attr:`radius_scale_`.
+        """
         c = self.config
-        return project_limbs(
+        proj = project_limbs(
             angles, self.body, self.camera,
             blocks_along=c.blocks_along, blocks_across=c.blocks_across,
             samples_along=c.samples_along, samples_across=c.samples_across,
         )
+        scale = self.radius_scale_
+        if scale is None:
+            return proj
+        if scale.shape[0] not in (1, angles.shape[0]) or angles.dim() != 4:
+            raise ShapeError(
+                f"the limb widths were fitted on B={scale.shape[0]} videos; angles must be "
+                f"(B, P, 2, 4) with that B, got {tuple(angles.shape)}"
+            )
+        return scale_widths(proj, scale[:, None].to(angles.dtype))
 
     def _radius_px(self) -> float:
         return float(self.body.upper_arm_radius * self.camera.scale)
@@ -390,14 +484,23 @@ class ImageLikelihood(MeasurementModel):
         check_finite(pose, "pose")
         features = self._features(first_observation)
         pose = pose.detach().to(torch.float32)
+        self.radius_scale_ = None
+        if c.fit_widths:
+            self.radius_scale_ = self._fit_widths(first_observation, pose)
         proj = self.project(pose[:, None])
         hist = block_histograms(features, proj.samples, c.bins)  # (B, 1, 4, nb, n)
         self.reference_ = hist[:, 0].detach()
         h, w = features.shape[-2:]
-        distance = limb_distance(pose, self.body, self.camera, h, w)
+        distance = limb_distance(pose, self.body, self.camera, h, w, self.radius_scale_)
+        margin = c.bg_margin * self._radius_px()
+        parts = self._with_torso(distance)
+        trusted = None
+        if c.bg_exclude_torso:  # the torso box's fill would come from legs and neck
+            trusted = (parts[:, -1:] > margin).to(torch.float32)
         self.background_ = fit_background(
-            features, distance, margin=c.bg_margin * self._radius_px(), bins=c.colour_bins,
-            std_floor=c.bg_std_floor, window=c.bg_window,
+            features, parts, noise_std(first_observation), margin=margin, bins=c.colour_bins,
+            std_floor=c.bg_std_floor, window=c.bg_window, inpaint_weight=c.bg_inpaint_weight,
+            trusted_fill=trusted,
         )
         self.appearance_ = fit_foreground(
             features, distance, bins=c.colour_bins, inset=c.fg_inset
@@ -442,10 +545,13 @@ class ImageLikelihood(MeasurementModel):
         fg = self.appearance_
         if fg.batch_size == 1 and nb > 1:
             fg = AppearanceModel(fg.histogram.expand(nb, -1, -1))
-        distance = limb_distance(pose.detach(), self.body, self.camera, h, w)
+        scale = self.radius_scale_
+        if scale is not None and scale.shape[0] != nb:
+            scale = scale.expand(nb, -1)
+        distance = limb_distance(pose.detach(), self.body, self.camera, h, w, scale)
         conf = confidence.detach().to(torch.float32)
         self.background_ = update_background(
-            bg, features, distance, conf.amin(1), rate=c.bg_rate,
+            bg, features, self._with_torso(distance), conf.amin(1), rate=c.bg_rate,
             margin=c.bg_margin * self._radius_px(), std_floor=c.bg_std_floor,
             window=c.bg_window,
         )
@@ -453,6 +559,13 @@ class ImageLikelihood(MeasurementModel):
             fg, features, distance, conf, rate=c.fg_rate,
             min_confidence=c.fg_min_confidence, inset=c.fg_inset,
         )
+
+    def _with_torso(self, distance: torch.Tensor) -> torch.Tensor:
+        """The arms' part distances plus, with ``bg_exclude_torso``, the torso's."""
+        if not self.config.bg_exclude_torso:
+            return distance
+        torso = torso_distance(self.body, self.camera, *distance.shape[-2:]).to(distance)
+        return torch.cat([distance, torso.expand(distance.shape[0], 1, -1, -1)], dim=1)
 
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
@@ -530,23 +643,15 @@ class ImageLikelihood(MeasurementModel):
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
         features = self._features(frames)
-        # _features checked the frames; the edge functions' own checks are skipped.
-        edges = edge_maps(frames, c.canny_low, c.canny_high, c.canny_sigma, c.edge_detector)
-        segments = segments_from_edges(edges, c.min_segment_length, c.max_segments, 1.5)
-        weight = segments.mask.to(torch.float32)
-        if c.explain_torso:
-            torso = torso_lines(self.body, self.camera).to(segments.segments.device)
-            explained = explained_by_lines(
-                segments.segments, torso, sigma=c.spring_sigma,
-                orientation_power=c.orientation_power,
-            )
-            weight = weight * (1.0 - explained)
+        edges, segments, weight = self._segments(frames)
         log_ratio = prob = None
         if c.needs_background:
             bg, fg = self._models_for(features)
             log_bg = self._log_background(bg, features)
             if c.texture_model == "ratio":
                 log_ratio = log_ratio_maps(fg, features, log_bg, uniform=c.fg_uniform)
+                if c.ratio_blur > 0:
+                    log_ratio = gaussian_blur(log_ratio, c.ratio_blur * self._radius_px())
             prob = foreground_probability(fg, features, log_bg, uniform=c.fg_uniform)
             if c.edge_contrast:
                 contrast = contrast_weights(
@@ -558,6 +663,66 @@ class ImageLikelihood(MeasurementModel):
             segments=segments, segment_weight=weight, features=features, edges=edges,
             log_ratio=log_ratio, foreground=prob,
         )
+
+    def _segments(self, frames: torch.Tensor) -> tuple[torch.Tensor, SegmentSet, torch.Tensor]:
+        """Edge map, line segments and their weights before the contrast (checked frames)."""
+        c = self.config
+        # The caller checked the frames; the edge functions' own checks are skipped.
+        edges = edge_maps(frames, c.canny_low, c.canny_high, c.canny_sigma, c.edge_detector)
+        segments = segments_from_edges(edges, c.min_segment_length, c.max_segments, 1.5)
+        weight = segments.mask.to(torch.float32)
+        if c.explain_torso:
+            torso = torso_lines(self.body, self.camera).to(segments.segments.device)
+            explained = explained_by_lines(
+                segments.segments, torso, sigma=c.spring_sigma,
+                orientation_power=c.orientation_power,
+            )
+            weight = weight * (1.0 - explained)
+        return edges, segments, weight
+
+    def _fit_widths(self, frames: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        """Radius factors :math:`(B, 4)` whose model lines best fit the frames' edges.
+
+        Every candidate of ``width_scales`` is scored as one "particle" at the known
+        pose; the upper arms share a factor, the forearms another (summed over both
+        arms: one end-on or hidden arm does not decide), plus a log-normal prior.
+        """
+        c = self.config
+        _, segments, weight = self._segments(frames)
+        nb = pose.shape[0]
+        scales = torch.tensor(c.width_scales, dtype=torch.float32)
+        ns = scales.shape[0]
+        angles = pose[:, None].expand(nb, ns, 2, 4)
+        # the edge term reads only the boundary lines: the coarsest sample grid will do
+        proj = project_limbs(angles, self.body, self.camera, blocks_along=1, blocks_across=1,
+                             samples_along=1, samples_across=1)
+        proj = scale_widths(proj, scales.reshape(1, ns, 1).expand(nb, ns, 4))
+        edge = self._edge_limbs(proj, segments.segments, weight)  # (B, ns, 4)
+        prior = -0.5 * (scales.log() / c.width_prior).square()  # (ns,)
+        upper = edge[..., 0] + edge[..., 2] + 2.0 * prior
+        fore = edge[..., 1] + edge[..., 3] + 2.0 * prior
+        best_u = scales[upper.argmax(1)]
+        best_f = scales[fore.argmax(1)]
+        return torch.stack([best_u, best_f, best_u, best_f], dim=1)
+
+    def _edge_limbs(
+        self, proj: LimbProjection, segments: torch.Tensor, weight: torch.Tensor
+    ) -> torch.Tensor:
+        """Edge log-likelihood per limb :math:`(B, P, 4)` of projected limbs."""
+        c = self.config
+        nb, npart = proj.boundaries.shape[:2]
+        # The four limbs as groups: line frames and pruning masks in one pass, the pair
+        # arithmetic per limb, each on the few segments near its own particle cloud.
+        lines = proj.boundaries.transpose(1, 2).reshape(nb, 4, 2 * npart, 2, 2)
+        logs = grouped_log_support(
+            lines, segments, weight,
+            sigma=c.spring_sigma, orientation_power=c.orientation_power,
+            eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
+        )  # (B, 4, 2P)
+        edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
+        if c.edge_weight != 1.0:
+            edge = c.edge_weight * edge
+        return edge
 
     # -- per particle -------------------------------------------------------------------
     def _check(self, angles: torch.Tensor, observation: Observation) -> None:
@@ -688,19 +853,8 @@ class ImageLikelihood(MeasurementModel):
         self, angles: torch.Tensor, obs: Observation
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = self.config
-        nb, npart = angles.shape[:2]
         proj = self.project(angles)
-        # The four limbs as groups: line frames and pruning masks in one pass, the pair
-        # arithmetic per limb, each on the few segments near its own particle cloud.
-        lines = proj.boundaries.transpose(1, 2).reshape(nb, 4, 2 * npart, 2, 2)
-        logs = grouped_log_support(
-            lines, obs.segments.segments, obs.segment_weight,
-            sigma=c.spring_sigma, orientation_power=c.orientation_power,
-            eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
-        )  # (B, 4, 2P)
-        edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
-        if c.edge_weight != 1.0:
-            edge = c.edge_weight * edge
+        edge = self._edge_limbs(proj, obs.segments.segments, obs.segment_weight)
         if c.texture_model == "ratio":
             assert obs.log_ratio is not None
             texture = ratio_texture_log_likelihood(

@@ -26,6 +26,9 @@ __all__ = [
     "block_histograms",
     "kl_divergence",
     "texture_log_likelihood",
+    "colour_bin_index",
+    "colour_histogram",
+    "histogram_density",
 ]
 
 #: number of colour feature channels made by :func:`colour_features`.
@@ -213,3 +216,113 @@ def texture_log_likelihood(
     cross = (log_q * p_planes).sum(1) - math.log(1.0 + n_bins * eps)  # (B, P, 4 * nb)
     kl = (neg_entropy - cross).clamp(min=0.0).reshape(nb, npart, 4, n_blocks)
     return -weight * kl.sum(-1)
+
+
+# -- joint colour histograms of whole images (the background / foreground models) ---------
+def colour_bin_index(features: torch.Tensor, bins: int) -> torch.Tensor:
+    """Joint colour bin of every pixel (hard assignment, channel 0 most significant).
+
+    Args:
+        features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
+        bins: bins per channel.
+
+    Returns:
+        bin indices in ``[0, bins ** C)`` with shape :math:`(B, H, W)`, int64.
+
+    Example:
+        >>> colour_bin_index(torch.zeros(1, 3, 2, 2), 4).shape
+        torch.Size([1, 2, 2])
+    """
+    check_shape(features, (None, None, None, None), "features")
+    if bins < 1:
+        raise ConfigError(f"bins must be >= 1, got {bins}")
+    digit = (features.detach() * bins).long().clamp_(0, bins - 1)
+    index = digit[:, 0]
+    for c in range(1, features.shape[1]):
+        index = index * bins + digit[:, c]
+    return index
+
+
+def _smooth_bins(hist: torch.Tensor, bins: int, n_channels: int) -> torch.Tensor:
+    """Blur joint histograms ``(B, M, bins ** C)`` with ``[1, 2, 1] / 4`` along each channel.
+
+    Hard binning plus this blur approximates the triangular (soft) kernel of
+    :func:`soft_bin_weights` at a fraction of its cost; the edges replicate so no mass
+    leaves the colour cube.
+    """
+    if bins == 1:
+        return hist
+    lead = hist.shape[:-1]
+    cube = hist.reshape(-1, *([bins] * n_channels))
+    for axis in range(1, n_channels + 1):
+        lo = torch.cat([cube.narrow(axis, 0, 1), cube.narrow(axis, 0, bins - 1)], dim=axis)
+        hi = torch.cat([cube.narrow(axis, 1, bins - 1), cube.narrow(axis, bins - 1, 1)], dim=axis)
+        cube = 0.5 * cube + 0.25 * (lo + hi)
+    return cube.reshape(*lead, bins**n_channels)
+
+
+def colour_histogram(
+    features: torch.Tensor, weights: torch.Tensor, bins: int, *, smooth: bool = True
+) -> torch.Tensor:
+    """Weighted joint colour histograms of images, one per weight map.
+
+    Args:
+        features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
+        weights: non-negative pixel weights with shape :math:`(B, M, H, W)` (e.g. the
+            masks of ``M`` limbs); a map of all zeros gives the uniform histogram.
+        bins: bins per channel (``bins ** C`` joint bins).
+        smooth: blur the histogram over neighbouring bins (see :func:`histogram_density`).
+
+    Returns:
+        histograms summing to 1 with shape :math:`(B, M, bins ** C)`.
+
+    Example:
+        >>> h = colour_histogram(torch.rand(2, 3, 8, 8), torch.ones(2, 4, 8, 8), 4)
+        >>> h.shape, bool(torch.allclose(h.sum(-1), torch.ones(2, 4)))
+        (torch.Size([2, 4, 64]), True)
+    """
+    check_shape(weights, (features.shape[0], None, features.shape[2], features.shape[3]),
+                "weights")
+    nb, nc = features.shape[:2]
+    m = weights.shape[1]
+    n_bins = bins**nc
+    index = colour_bin_index(features, bins).reshape(nb, 1, -1).expand(nb, m, -1)
+    w = weights.detach().reshape(nb, m, -1).to(torch.float32)
+    hist = torch.zeros(nb, m, n_bins, dtype=torch.float32, device=features.device)
+    hist.scatter_add_(2, index, w)
+    if smooth:
+        hist = _smooth_bins(hist, bins, nc)
+    total = hist.sum(-1, keepdim=True)
+    uniform = torch.full_like(hist, 1.0 / n_bins)
+    return torch.where(total > 0, hist / total.clamp(min=1e-12), uniform)
+
+
+def histogram_density(
+    histograms: torch.Tensor, features: torch.Tensor, bins: int
+) -> torch.Tensor:
+    """Colour density of every pixel under each histogram (per unit colour volume).
+
+    A histogram's mass in a bin spread evenly over the bin, whose volume is
+    ``bins ** -C`` of the colour cube: ``density = mass * bins ** C`` (1 everywhere for
+    the uniform histogram).
+
+    Args:
+        histograms: histograms summing to 1 with shape :math:`(B, M, bins ** C)`.
+        features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
+        bins: bins per channel.
+
+    Returns:
+        densities with shape :math:`(B, M, H, W)`.
+
+    Example:
+        >>> h = torch.full((1, 2, 27), 1 / 27)
+        >>> histogram_density(h, torch.rand(1, 3, 5, 5), 3).unique()
+        tensor([1.])
+    """
+    nb, nc, hh, ww = features.shape
+    n_bins = bins**nc
+    check_shape(histograms, (nb, None, n_bins), "histograms")
+    m = histograms.shape[1]
+    index = colour_bin_index(features, bins).reshape(nb, 1, -1).expand(nb, m, -1)
+    dens = torch.gather(histograms, 2, index) * float(n_bins)
+    return dens.reshape(nb, m, hh, ww)
