@@ -376,3 +376,42 @@ def test_paper_preset_has_no_free_mode() -> None:
     assert s.free is None and dyn.free_probs(s, torch.full((1, 8, 2), 0.125)) is None
     with pytest.raises(ConfigError, match="free_enter"):
         MixtureConfig(free_enter=1.5)
+
+
+def test_image_jump_weights_keep_the_prior_share(seed: int) -> None:
+    from torchballet.track.contracts import FrameScore
+
+    # A flat likelihood: the proposal re-draws 30% of arms, the prior only 5%; after
+    # the importance factors the re-drawn arms must carry 5% of the weight.
+    cfg = MixtureConfig(image_jump_fraction=0.3, image_jump_prior=0.05, bank_size=64)
+    dyn = MixtureDynamics(ramp_model(), cfg)
+    g = torch.Generator().manual_seed(seed)
+    prev = dyn.initialize(torch.zeros(2, 2, 4), 4000, g)
+    flat = FrameScore(lambda a: torch.zeros(a.shape[:3]), lambda a: torch.zeros_like(a))
+    s = dyn.refine(dyn.predict(prev, g), prev, flat, g)
+    assert s.image_jumped is not None
+    assert abs(float(s.image_jumped.float().mean()) - 0.3) < 0.02
+    logw = dyn.log_weight_correction(s)
+    assert logw is not None
+    w = torch.softmax(logw, dim=1)  # (B, P, A): normalised over particles
+    share = (w * s.image_jumped).sum(1)
+    assert torch.allclose(share, torch.full_like(share, 0.05), atol=0.01)
+
+
+def test_image_jump_finds_a_far_pose_in_one_frame(seed: int) -> None:
+    from torchballet.track.contracts import FrameScore
+
+    # The frame shows the 'far' primitive's pose (5 -> 6); the particles are at 0.
+    cfg = MixtureConfig(image_jump_fraction=0.2, bank_size=64, free_mode=False)
+    dyn = MixtureDynamics(ramp_model(), cfg)
+    g = torch.Generator().manual_seed(seed)
+    prev = dyn.initialize(torch.zeros(1, 2, 4), 512, g)
+
+    def arms(a: torch.Tensor) -> torch.Tensor:
+        return -((a - 5.5) ** 2).sum(-1) / (2 * 0.1**2)
+
+    s = dyn.refine(dyn.predict(prev, g), prev, FrameScore(arms, torch.zeros_like), g)
+    logw = arms(s.angles) + dyn.log_weight_correction(s)
+    w = torch.softmax(logw, dim=1)
+    est = torch.einsum("bpa,bpaj->baj", w, s.angles)
+    assert torch.allclose(est, torch.full_like(est, 5.5), atol=0.15)

@@ -14,14 +14,20 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
 
 import torch
 
 from torchballet._checks import check_finite, check_shape
 from torchballet.errors import ConfigError
 
-__all__ = ["MeasurementModel", "DynamicsModel", "weighted_mean", "check_init_angles"]
+__all__ = [
+    "MeasurementModel",
+    "DynamicsModel",
+    "FrameScore",
+    "weighted_mean",
+    "check_init_angles",
+]
 
 S = TypeVar("S")  # a particle state: a NamedTuple of (B, P, A, ...) tensors
 
@@ -175,6 +181,18 @@ class MeasurementModel(ABC):
         return None
 
 
+class FrameScore(NamedTuple):
+    """This frame's likelihood, as the tracker hands it to :meth:`DynamicsModel.refine`.
+
+    Attributes:
+        arms: ``angles (B, N, A, J) -> (B, N, A)`` per-arm log-likelihoods (any ``N``).
+        grad: ``angles (B, N, A, J) -> (B, N, A, J)``, the gradient of ``arms(...).sum()``.
+    """
+
+    arms: Callable[[torch.Tensor], torch.Tensor]
+    grad: Callable[[torch.Tensor], torch.Tensor]
+
+
 class DynamicsModel(ABC, Generic[S]):
     """What the tracker needs of a particle dynamics.
 
@@ -215,22 +233,20 @@ class DynamicsModel(ABC, Generic[S]):
         """Joint angles :math:`(B, P, A, J)` of the particles."""
 
     def refine(
-        self,
-        state: S,
-        previous: S,
-        log_likelihood_grad: Callable[[torch.Tensor], torch.Tensor],
+        self, state: S, previous: S, frame: FrameScore, generator: torch.Generator | None
     ) -> S:
-        """Move predicted particles using the likelihood's gradient (default: no move).
+        """Move predicted particles using this frame's likelihood (default: no move).
 
-        A dynamics that refines must record the importance factor of its proposal so
-        that :meth:`log_weight_correction` returns it (the filter stays a valid
-        sampler).
+        Proposals from the image (draws among poses the frame supports) or from the
+        gradient. A dynamics that refines must record the importance factor of its
+        proposal so that :meth:`log_weight_correction` returns it (the filter stays a
+        valid sampler).
 
         Args:
             state: the prediction from ``previous``.
             previous: the particles before :meth:`predict`.
-            log_likelihood_grad: ``angles (B, P, A, J) -> d/d angles`` of the summed
-                per-arm log-likelihood of this frame, same shape.
+            frame: this frame's per-arm log-likelihood and its gradient.
+            generator: the source of randomness.
 
         Returns:
             the refined state.

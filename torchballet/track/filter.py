@@ -19,6 +19,7 @@ from typing import Any, NamedTuple, TypeVar
 
 import torch
 
+from torchballet.track.generators import Generators
 from torchballet.track.resampling import (
     Resampler,
     ess_of_normalized,
@@ -119,7 +120,7 @@ def condensation_step(
     predict: Callable[[S], S] | None = None,
     resampler: str | Resampler = "systematic",
     ess_threshold: float = 0.5,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
 ) -> StepResult:
     """One batched CONDENSATION step: predict, weight, normalise, resample.
 
@@ -138,8 +139,10 @@ def condensation_step(
         resampler: resampling scheme name or function.
         ess_threshold: resample rows (an arm of a video) with ESS below
             ``ess_threshold * P``.
-        generator: source of randomness for resampling (the caller's closures use
-            their own, usually the same one).
+        generator: source of randomness for resampling: one generator, or one per
+            video (:mod:`~torchballet.track.generators`; each video's rows are then
+            resampled with its own). The caller's closures use their own, usually the
+            same ones.
 
     Returns:
         the :class:`StepResult`; ``ess``, ``degenerate`` and ``resampled`` are

@@ -25,7 +25,9 @@ import torch
 from torchballet.errors import ConfigError
 from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.model import MotionModel
-from torchballet.track.contracts import DynamicsModel, check_init_angles
+from torchballet.track import generators as G
+from torchballet.track.contracts import DynamicsModel, FrameScore, check_init_angles
+from torchballet.track.generators import Generators
 
 __all__ = ["MixtureConfig", "MixtureState", "MixtureDynamics", "mean_at_phase"]
 
@@ -102,6 +104,15 @@ class MixtureConfig:
             0 disables.
         gradient_clip: largest drift per arm, in units of ``s`` (bounds the variance
             of the importance factors).
+        image_jump_fraction: share ``f`` of particle-arms re-drawn each frame among
+            the pose bank by this frame's likelihood (an image-driven proposal that
+            finds a fast-moving or lost arm in one frame); 0 disables.
+        image_jump_prior: the prior probability ``r`` per frame that an arm
+            re-enters at a bank pose; the re-drawn arms are weighted by ``r / f``
+            times the bank's uniform-over-proposal ratio.
+        bank_size: poses in the bank: half the points of the mean trajectories
+            (evenly subsampled), half spread over the training poses' range (in the
+            free mode when ``free_mode``).
     """
 
     pull: float = 0.2
@@ -128,6 +139,9 @@ class MixtureConfig:
     free_from_model: bool = True
     gradient_steps: int = 0
     gradient_clip: float = 1.5
+    image_jump_fraction: float = 0.0
+    image_jump_prior: float = 0.01
+    bank_size: int = 256
 
     @classmethod
     def paper(cls) -> MixtureConfig:
@@ -215,6 +229,13 @@ class MixtureConfig:
                 f"MixtureConfig needs 0 < min_speed < max_speed, got {self.min_speed}, "
                 f"{self.max_speed}"
             )
+        if not 0.0 <= self.image_jump_fraction < 1.0 or not 0.0 < self.image_jump_prior < 1.0:
+            raise ConfigError(
+                "MixtureConfig needs image_jump_fraction in [0, 1) and image_jump_prior in "
+                f"(0, 1), got {self.image_jump_fraction}, {self.image_jump_prior}"
+            )
+        if self.bank_size < 2:
+            raise ConfigError(f"MixtureConfig.bank_size must be >= 2, got {self.bank_size}")
         if self.gradient_steps < 0 or not self.gradient_clip > 0:
             raise ConfigError(
                 "MixtureConfig needs gradient_steps >= 0 and gradient_clip > 0, got "
@@ -244,8 +265,10 @@ class MixtureState(NamedTuple):
             (``None``: no free mode).
         velocity: radians per frame :math:`(B, P, A, J)`, the last step of each
             particle-arm (the free mode's velocity; ``None`` without a free mode).
-        proposal_log_weight: log importance factor of the gradient refinement
+        proposal_log_weight: log importance factor of the refinement proposals
             :math:`(B, P, A)` (``None``: no refinement this frame).
+        image_jumped: bool :math:`(B, P, A)`, arms re-drawn from the pose bank this
+            frame; their factor replaces every other (``None``: no image jumps).
     """
 
     angles: torch.Tensor
@@ -256,6 +279,7 @@ class MixtureState(NamedTuple):
     free: torch.Tensor | None = None
     velocity: torch.Tensor | None = None
     proposal_log_weight: torch.Tensor | None = None
+    image_jumped: torch.Tensor | None = None
 
 
 def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -371,16 +395,47 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)
         bias = (-self.lengths.to(dtype).log()).unsqueeze(1).expand(k, lmax)
         self._locate_bias = bias.masked_fill(~valid, -math.inf).reshape(k * lmax)
+        self.bank = self._make_bank()
 
-    def _draw_speed(
-        self, primitive: torch.Tensor, generator: torch.Generator | None
-    ) -> torch.Tensor:
+    def _make_bank(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The pose bank of image jumps: ``(poses (N, J), primitive, phase, free)``.
+
+        Half are evenly spaced points of the mean trajectories (on-model, at their
+        primitive and phase); half are drawn, with a fixed seed, uniformly in the box
+        of the trajectories' range widened by half its size on each side (in the free
+        mode when there is one, else on-model at the primitive of the nearest point).
+        """
+        n = self.config.bank_size
+        k, lmax, j = self.means.shape
+        valid = (torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)).reshape(-1)
+        flat = valid.nonzero().squeeze(1)
+        n_model = min(n // 2, int(flat.numel()))
+        pick = flat[torch.linspace(0, flat.numel() - 1, n_model).round().long()]
+        prim = pick // lmax
+        last = (self.lengths[prim] - 1).clamp_min(1).to(self.dtype)
+        phase = (pick % lmax).to(self.dtype) / last
+        poses = self._flat_means.index_select(0, pick)
+        lo, hi = poses.amin(0), poses.amax(0)
+        span = (hi - lo).clamp_min(0.5)
+        g = torch.Generator().manual_seed(0)
+        spread = lo - 0.5 * span + 2.0 * span * torch.rand(n - n_model, j, generator=g)
+        k_s, ph_s = self._locate(spread.to(self.dtype), g)
+        free_mode = self.config.free_mode
+        return (
+            torch.cat([poses, spread.to(self.dtype)]),
+            torch.cat([prim, k_s]),
+            torch.cat([phase.clamp(0.0, 1.0 - 1e-4), ph_s]),
+            torch.cat([torch.zeros(n_model, dtype=torch.bool),
+                       torch.full((n - n_model,), free_mode)]),
+        )
+
+    def _draw_speed(self, primitive: torch.Tensor, generator: Generators) -> torch.Tensor:
         c = self.config
-        z = torch.randn(primitive.shape, generator=generator, dtype=self.dtype)
+        z = G.randn(primitive.shape, generator, self.dtype)
         return (1.0 + self.entry_speed_std[primitive] * z).clamp(c.min_speed, c.max_speed)
 
     def initialize(
-        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None = None
+        self, init_angles: torch.Tensor, n_particles: int, generator: Generators = None
     ) -> MixtureState:
         """Particles around the initial angles, primitive and phase chosen softly.
 
@@ -392,7 +447,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         Args:
             init_angles: radians with shape :math:`(B, A, J)`.
             n_particles: ``P``.
-            generator: source of randomness.
+            generator: source of randomness: one generator, or one per video.
 
         Returns:
             the :class:`MixtureState` with tensors :math:`(B, P, A, ...)`.
@@ -407,16 +462,19 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         logits = -d2 / (2 * c.init_temperature**2) - self.lengths.to(self.dtype).log().unsqueeze(1)
         logits = logits.masked_fill(~valid, -math.inf).reshape(b * a, k * lmax)
         probs = torch.softmax(logits, dim=-1)
-        flat = torch.multinomial(probs, n_particles, replacement=True, generator=generator)
+        flat = G.by_video(
+            lambda pr, g: torch.multinomial(pr, n_particles, replacement=True, generator=g),
+            [a] * b, generator, probs,
+        )  # each video's A rows with its own generator
         flat = flat.reshape(b, a, n_particles).transpose(1, 2)  # (B, P, A)
         prim = flat // lmax
         pos = (flat % lmax).to(self.dtype)
         last = (self.lengths[prim] - 1).to(self.dtype)
-        jitter = torch.rand(prim.shape, generator=generator, dtype=self.dtype)
+        jitter = G.rand(prim.shape, generator, self.dtype)
         one_pose = last < 1
         phase = torch.where(one_pose, jitter, (pos + jitter - 0.5) / last.clamp_min(1.0))
         phase = phase.clamp(0.0, 1.0 - 1e-4)
-        noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
+        noise = G.randn((b, n_particles, a, j), generator, self.dtype)
         angles = init.unsqueeze(1) + c.init_std * noise
         jumped = torch.zeros(prim.shape, dtype=torch.bool)
         speed = self._draw_speed(prim, generator)
@@ -424,24 +482,22 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
             return MixtureState(angles, prim, phase, speed, jumped)
         # Start at the switching chain's stationary share of free arms.
         share = c.free_enter / max(c.free_enter + c.free_leave, 1e-12)
-        free = torch.rand(prim.shape, generator=generator, dtype=self.dtype) < share
+        free = G.rand(prim.shape, generator, self.dtype) < share
         return MixtureState(angles, prim, phase, speed, jumped, free, torch.zeros_like(angles))
 
-    def predict(
-        self, state: MixtureState, generator: torch.Generator | None = None
-    ) -> MixtureState:
+    def predict(self, state: MixtureState, generator: Generators = None) -> MixtureState:
         """Advance every particle and arm by one frame.
 
         Args:
             state: the particles, tensors :math:`(B, P, A, ...)`.
-            generator: source of randomness.
+            generator: source of randomness: one generator, or one per video.
 
         Returns:
             the moved particles.
         """
         c = self.config
         th, k, ph, s = state.angles, state.primitive, state.phase, state.speed
-        z_s = torch.randn(s.shape, generator=generator, dtype=s.dtype)
+        z_s = G.randn(s.shape, generator, s.dtype)
         s = (s + c.speed_walk_std * z_s).clamp(c.min_speed, c.max_speed)
         dphase = s / self.duration[k]
         ph_new = ph + dphase
@@ -452,15 +508,15 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         step = c.dynamics_weight * n * learned + (1.0 - c.dynamics_weight) * (m_new - m_old)
         pred = th + step
         pred = pred + c.pull * (m_new - pred)
-        w = torch.randn(th.shape, generator=generator, dtype=th.dtype)
-        w2 = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        w = G.randn(th.shape, generator, th.dtype)
+        w2 = G.randn(th.shape, generator, th.dtype)
         noise = torch.einsum("...ij,...j->...i", _rows(self.B, k), w) * (n.sqrt() * c.noise_scale)
         pred = pred + noise + c.min_noise_std * w2
         if c.free_fraction > 0:
             # A few particle-arms per frame ignore the primitive and random-walk, so the
             # cloud can follow motion the vocabulary does not explain.
-            u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
-            w3 = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+            u = G.rand(k.shape, generator, th.dtype)
+            w3 = G.randn(th.shape, generator, th.dtype)
             free = (u < c.free_fraction).unsqueeze(-1)
             pred = torch.where(free, th + c.free_std * w3, pred)
         if c.resync_distance > 0:
@@ -468,29 +524,34 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
             # the nearest mean-trajectory point instead of being dragged back.
             far = (pred - m_new).norm(dim=-1) > c.resync_distance
             if bool(far.any()):
-                k_far, ph_far = self._locate(pred[far], generator)
+                n_far = G.counts_by_video(far) if G.is_per_video(generator) else None
+                k_far, ph_far = G.by_video(self._locate, n_far, generator, pred[far])
                 k = k.clone()
                 k[far] = k_far
                 ph_new = ph_new.clone()
                 ph_new[far] = ph_far
                 s = s.clone()
-                s[far] = self._draw_speed(k_far, generator)
+                s[far] = G.by_video(self._draw_speed, n_far, generator, k_far)
         # Section 3.5: at a primitive's end the next is drawn from the transition row.
         ended = ph_new >= 1.0
         if bool(ended.any()):
+            n_end = G.counts_by_video(ended) if G.is_per_video(generator) else None
             k_old = k[ended]
-            k_next = torch.multinomial(
-                _rows(self.transitions, k_old), 1, generator=generator
-            ).squeeze(-1)
+            k_next = G.by_video(
+                lambda rows, g: torch.multinomial(rows, 1, generator=g).squeeze(-1),
+                n_end, generator, _rows(self.transitions, k_old),
+            )
             carry = (ph_new[ended] - 1.0) * self.duration[k_old] / self.duration[k_next]
             if c.entry_window > 0:
-                carry = carry + self._entry_phase(pred[ended], k_next, generator)
+                carry = carry + G.by_video(
+                    self._entry_phase, n_end, generator, pred[ended], k_next
+                )
             k = k.clone()
             k[ended] = k_next
             ph_new = ph_new.clone()
             ph_new[ended] = carry.clamp(0.0, 1.0 - 1e-4)
             s = s.clone()
-            s[ended] = self._draw_speed(k_next, generator)
+            s[ended] = G.by_video(self._draw_speed, n_end, generator, k_next)
         if c.relocate_fraction > 0:
             k, ph_new, s = self._relocate(pred, k, ph_new, s, generator)
         jumped = torch.zeros(k.shape, dtype=torch.bool)
@@ -501,7 +562,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         return self._free_step(state, MixtureState(pred, k, ph_new, s, jumped), generator)
 
     def _free_step(
-        self, old: MixtureState, on: MixtureState, generator: torch.Generator | None
+        self, old: MixtureState, on: MixtureState, generator: Generators
     ) -> MixtureState:
         """Switch arms between the model and the free mode; move the free ones.
 
@@ -512,9 +573,9 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         c = self.config
         assert old.free is not None and old.velocity is not None
         th = old.angles
-        u = torch.rand(old.free.shape, generator=generator, dtype=th.dtype)
-        z_v = torch.randn(th.shape, generator=generator, dtype=th.dtype)
-        z_p = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        u = G.rand(old.free.shape, generator, th.dtype)
+        z_v = G.randn(th.shape, generator, th.dtype)
+        z_p = G.randn(th.shape, generator, th.dtype)
         v_free = old.velocity + c.free_velocity_std * z_v
         th_free = th + v_free + c.free_position_std * z_p
         # The switching chain: on -> free w.p. free_enter, free -> on w.p. free_leave.
@@ -524,10 +585,12 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         k, ph, s = on.primitive, on.phase, on.speed
         idx = back.reshape(-1).nonzero().squeeze(1)
         if idx.numel() > 0:
-            k_r, ph_r = self._locate(
-                angles.reshape(-1, th.shape[-1]).index_select(0, idx), generator
+            n_back = G.counts_by_video(back) if G.is_per_video(generator) else None
+            k_r, ph_r = G.by_video(
+                self._locate, n_back, generator,
+                angles.reshape(-1, th.shape[-1]).index_select(0, idx),
             )
-            s_r = self._draw_speed(k_r, generator)
+            s_r = G.by_video(self._draw_speed, n_back, generator, k_r)
             k = k.reshape(-1).clone().index_copy_(0, idx, k_r).reshape(k.shape)
             ph = ph.reshape(-1).clone().index_copy_(0, idx, ph_r).reshape(ph.shape)
             s = s.reshape(-1).clone().index_copy_(0, idx, s_r).reshape(s.shape)
@@ -565,9 +628,40 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
             torch.tensor(jump, dtype=state.phase.dtype),
             torch.tensor(stay, dtype=state.phase.dtype),
         )
-        return fix if out is None else fix + out
+        if out is None:
+            return fix
+        if state.image_jumped is None:
+            return fix + out
+        # An arm re-drawn from the bank discarded its prediction: only its own factor.
+        return torch.where(state.image_jumped, out, fix + out)
 
     def refine(
+        self,
+        state: MixtureState,
+        previous: MixtureState,
+        frame: FrameScore,
+        generator: Generators = None,
+    ) -> MixtureState:
+        """Proposals from this frame: gradient drift of free arms, then image jumps.
+
+        See :meth:`_gradient_drift` (``gradient_steps``) and :meth:`_image_jump`
+        (``image_jump_fraction``); both record exact importance factors.
+
+        Args:
+            state: the prediction from ``previous``.
+            previous: the particles before :meth:`predict`.
+            frame: this frame's per-arm log-likelihood and its gradient.
+            generator: the source of randomness.
+
+        Returns:
+            the refined state.
+        """
+        state = self._gradient_drift(state, previous, frame.grad)
+        if self.config.image_jump_fraction > 0:
+            state = self._image_jump(state, frame, generator)
+        return state
+
+    def _gradient_drift(
         self,
         state: MixtureState,
         previous: MixtureState,
@@ -581,14 +675,6 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         on the previous state only, the factor ``log N(v'; v, s_v^2) -
         log N(v'; v + mu, s_v^2) = -(|mu|^2 + 2 s_v mu . e) / (2 s_v^2)`` corrects
         the weights exactly.
-
-        Args:
-            state: the prediction from ``previous``.
-            previous: the particles before :meth:`predict`.
-            log_likelihood_grad: gradient of the summed log-likelihood w.r.t. angles.
-
-        Returns:
-            the refined state with ``proposal_log_weight`` set.
         """
         c = self.config
         if (
@@ -623,27 +709,87 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         velocity = state.velocity + mu
         return state._replace(angles=angles, velocity=velocity, proposal_log_weight=logw)
 
+    def _image_jump(
+        self, state: MixtureState, frame: FrameScore, generator: Generators
+    ) -> MixtureState:
+        """Re-draw a share of arms among the pose bank, by how well the frame supports each.
+
+        The prior lets an arm re-enter, with probability ``r = image_jump_prior`` per
+        frame, at a pose drawn uniformly from the bank (:attr:`bank`: points of the
+        mean trajectories, and spread poses in the free mode), with ``init_std``
+        jitter. The proposal instead re-draws a share ``f = image_jump_fraction`` of
+        arms from ``q``: the bank's softmax of this frame's per-arm log-likelihood,
+        mixed with 10% uniform. Labelling each arm by its component, the weight factor
+        is ``r / (N q_i f)`` for a re-drawn arm (bank pose ``i`` of ``N``) and
+        ``(1 - r) / (1 - f)`` for the others: exact, whatever ``q``.
+        """
+        c = self.config
+        bank, bank_k, bank_ph, bank_free = self.bank
+        n, j = bank.shape
+        b, p, a = state.primitive.shape
+        ll = frame.arms(bank.view(1, n, 1, j).expand(b, n, a, j))  # (B, N, A)
+        ll = torch.nan_to_num(ll.detach().float(), nan=-math.inf, posinf=-math.inf)
+        soft = torch.softmax(ll.transpose(1, 2), -1)  # (B, A, N)
+        soft = torch.nan_to_num(soft, nan=0.0)  # an all -inf row: uniform below
+        q = 0.9 * soft + 0.1 / n
+        u = G.rand((b, p, a), generator, self.dtype)
+        redraw = u < c.image_jump_fraction
+        pick = G.by_video(
+            lambda rows, g: torch.multinomial(rows, p, replacement=True, generator=g),
+            [a] * b, generator, q.reshape(b * a, n),
+        )
+        pick = pick.reshape(b, a, p).transpose(1, 2)  # (B, P, A)
+        jitter = c.init_std * G.randn((b, p, a, j), generator, self.dtype)
+        x = _rows(bank, pick) + jitter
+        q_pick = torch.gather(q, 2, pick.transpose(1, 2)).transpose(1, 2)  # (B, P, A)
+        r, f = c.image_jump_prior, c.image_jump_fraction
+        on_jump = math.log(r) - math.log(n) - math.log(f) - q_pick.clamp_min(1e-30).log()
+        off_jump = (math.log1p(-r) - math.log1p(-f)) if f < 1 else -math.inf
+        prev = state.proposal_log_weight
+        kept = torch.full_like(on_jump, off_jump) if prev is None else prev + off_jump
+        logw = torch.where(redraw, on_jump, kept)
+        k = torch.where(redraw, _rows(bank_k, pick), state.primitive)
+        ph = torch.where(redraw, _rows(bank_ph, pick), state.phase)
+        speed = torch.where(redraw, self._draw_speed(k, generator), state.speed)
+        angles = torch.where(redraw.unsqueeze(-1), x, state.angles)
+        jumped = None if state.jumped is None else state.jumped & ~redraw
+        free = state.free
+        velocity = state.velocity
+        if free is not None and velocity is not None:
+            free = torch.where(redraw, _rows(bank_free, pick), free)
+            velocity = torch.where(redraw.unsqueeze(-1), torch.zeros_like(velocity), velocity)
+        return state._replace(
+            angles=angles, primitive=k, phase=ph, speed=speed, jumped=jumped, free=free,
+            velocity=velocity, proposal_log_weight=logw, image_jumped=redraw,
+        )
+
     def _relocate(
         self,
         th: torch.Tensor,
         k: torch.Tensor,
         ph: torch.Tensor,
         s: torch.Tensor,
-        generator: torch.Generator | None,
+        generator: Generators,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Give a ``relocate_fraction`` of particle-arms the primitive and phase near their pose."""
-        u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
+        u = G.rand(k.shape, generator, th.dtype)
         # Flat indices of the chosen particle-arms (index_select / index_copy are much
         # cheaper than boolean masking on CPU).
-        idx = (u < self.config.relocate_fraction).reshape(-1).nonzero().squeeze(1)
+        chosen = u < self.config.relocate_fraction
+        idx = chosen.reshape(-1).nonzero().squeeze(1)
         if idx.numel() == 0:
             return k, ph, s
-        k_r, ph_r = self._locate(th.reshape(-1, th.shape[-1]).index_select(0, idx), generator)
+        n_r = G.counts_by_video(chosen) if G.is_per_video(generator) else None
+        k_r, ph_r = G.by_video(
+            self._locate, n_r, generator, th.reshape(-1, th.shape[-1]).index_select(0, idx)
+        )
         k_flat, ph_flat, s_flat = k.reshape(-1), ph.reshape(-1), s.reshape(-1)
         k_old = k_flat.index_select(0, idx)
         # A particle that stays in its primitive keeps its speed; a new one draws one.
         s_new = torch.where(
-            k_r != k_old, self._draw_speed(k_r, generator), s_flat.index_select(0, idx)
+            k_r != k_old,
+            G.by_video(self._draw_speed, n_r, generator, k_r),
+            s_flat.index_select(0, idx),
         )
         return (
             k_flat.clone().index_copy_(0, idx, k_r).reshape(k.shape),
@@ -657,16 +803,16 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         k: torch.Tensor,
         ph: torch.Tensor,
         s: torch.Tensor,
-        generator: torch.Generator | None,
+        generator: Generators,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Move a ``jump_fraction`` of particle-arms to random model states (recovery)."""
         c = self.config
-        u = torch.rand(k.shape, generator=generator, dtype=th.dtype)
+        u = G.rand(k.shape, generator, th.dtype)
         n_prim = self.means.shape[0]
-        k_j = torch.randint(0, n_prim, k.shape, generator=generator)
-        ph_j = torch.rand(k.shape, generator=generator, dtype=th.dtype) * (1.0 - 1e-4)
+        k_j = G.randint(0, n_prim, k.shape, generator)
+        ph_j = G.rand(k.shape, generator, th.dtype) * (1.0 - 1e-4)
         th_j = mean_at_phase(self.means, self.lengths, k_j, ph_j)
-        th_j = th_j + c.init_std * torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        th_j = th_j + c.init_std * G.randn(th.shape, generator, th.dtype)
         s_j = self._draw_speed(k_j, generator)
         jump = u < c.jump_fraction
         return (

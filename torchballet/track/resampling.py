@@ -15,7 +15,8 @@ from collections.abc import Callable
 import torch
 
 from torchballet._checks import check_shape
-from torchballet.errors import ConfigError, ValueRangeError
+from torchballet.errors import ConfigError, ShapeError, ValueRangeError
+from torchballet.track.generators import Generators, first_generator, is_per_video
 
 __all__ = [
     "Resampler",
@@ -208,15 +209,20 @@ def resample_if_needed(
     log_weights: torch.Tensor,
     threshold: float,
     scheme: str | Resampler = "systematic",
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Resample only the rows whose effective sample size is below ``threshold * P``.
+
+    With one generator per video (:mod:`~torchballet.track.generators`) the rows are
+    split evenly among the videos (``B / len(generator)`` consecutive rows each, e.g.
+    a video's two arms) and each video's rows are resampled with its own generator
+    when any of them needs it, exactly as they would be alone.
 
     Args:
         log_weights: log-weights with shape :math:`(B, P)`.
         threshold: fraction of ``P`` in ``[0, 1]``; 1 resamples every row, 0 none.
         scheme: a scheme name or function.
-        generator: source of randomness.
+        generator: source of randomness: one generator, or one per video.
 
     Returns:
         ``(indices, log_weights, resampled)``: ancestor indices :math:`(B, P)` (identity
@@ -234,7 +240,22 @@ def resample_if_needed(
     ident = torch.arange(p, device=lw.device).expand(b, p)
     if not bool(do.any()):
         return ident.clone(), lw, do
-    new_idx = fn(lw, generator).to(ident.device)
+    if is_per_video(generator):
+        assert generator is not None and not isinstance(generator, torch.Generator)
+        n_videos = len(generator)
+        if b % n_videos:
+            raise ShapeError(
+                f"{b} rows of log-weights cannot be split among {n_videos} videos' generators"
+            )
+        per = b // n_videos
+        need = do.reshape(n_videos, per).any(1).tolist()
+        new_idx = ident.clone()
+        for v, g in enumerate(generator):
+            if need[v]:  # a video draws only when one of its own rows resamples
+                new_idx[v * per : (v + 1) * per] = fn(lw[v * per : (v + 1) * per], g)
+    else:
+        new_idx = fn(lw, first_generator(generator)).to(ident.device)
     idx = torch.where(do.unsqueeze(1), new_idx, ident)
     uniform = torch.full_like(lw, -math.log(p))
     return idx, torch.where(do.unsqueeze(1), uniform, lw), do
+

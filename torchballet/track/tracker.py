@@ -22,8 +22,9 @@ from torchballet._checks import as_float_tensor, check_finite
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel
 from torchballet.track.constant_velocity import ConstantVelocityConfig, ConstantVelocityDynamics
-from torchballet.track.contracts import DynamicsModel, MeasurementModel
+from torchballet.track.contracts import DynamicsModel, FrameScore, MeasurementModel
 from torchballet.track.filter import StepResult, condensation_step
+from torchballet.track.generators import video_generators
 from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.resampling import get_resampler
 from torchballet.track.result import TrackResult, segments_from_probs
@@ -256,7 +257,9 @@ class Tracker:
         init = None if init_angles is None else self._init_angles(init_angles)
         frames, b_video, n_frames = _frame_source(video, int(lik.observation_ndim))
         p = self.n_particles
-        gen = torch.Generator().manual_seed(int(self.seed))
+        # One generator, or one per video (Generators) for the built-in dynamics; the
+        # contract's annotation still names one generator.
+        gen: Any = torch.Generator().manual_seed(int(self.seed))
         per_arm = bool(self.factor_arms)
 
         def score(s: Any, obs: Any) -> torch.Tensor:
@@ -278,7 +281,11 @@ class Tracker:
 
         def step(s: Any, obs: Any) -> Any:
             pred = dyn.predict(s, gen)
-            return dyn.refine(pred, s, functools.partial(grad, obs=obs))
+            frame = FrameScore(functools.partial(arms, obs=obs), functools.partial(grad, obs=obs))
+            return dyn.refine(pred, s, frame, gen)
+
+        def arms(angles: torch.Tensor, obs: Any) -> torch.Tensor:
+            return lik.log_likelihood_arms(angles, obs)
 
         def grad(angles: torch.Tensor, obs: Any) -> torch.Tensor:
             with torch.enable_grad():
@@ -322,6 +329,11 @@ class Tracker:
                         f"(A, J) pose for all or one per video"
                     )
                 lik.initialize(frame, init)
+                if b > 1 and isinstance(self.dynamics, str):
+                    # One generator per video, each seeded with ``seed``: every video
+                    # draws as it would alone, whatever its batch-mates (the built-in
+                    # dynamics and the resampling take one per video).
+                    gen = video_generators(int(self.seed), b)
                 state = dyn.initialize(init, p, gen)
                 lw = torch.full((b, p, 2) if per_arm else (b, p), -math.log(p))
                 log_evidence = torch.zeros(b, dtype=torch.float64)
