@@ -246,3 +246,19 @@ register(
         description="the default mixture with 2 clipped gradient steps on free arms' proposals",
     )
 )
+register(
+    TrackerPreset(
+        "mixture_image",
+        "mixture",
+        mixture=MixtureConfig(image_jump_fraction=0.1),
+        description="the default mixture with 10% image-driven re-draws from the pose bank",
+    )
+)
+register(
+    TrackerPreset(
+        "mixture_image_gradient",
+        "mixture",
+        mixture=MixtureConfig(image_jump_fraction=0.1, gradient_steps=2),
+        description="image-driven re-draws and gradient drift of free arms",
+    )
+)

@@ -30,6 +30,7 @@ import torch
 
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
+from torchballet.data.clip import MotionClip
 from torchballet.errors import ConfigError, TorchballetError
 from torchballet.evaluate.metrics import (
     arm_length_px,
@@ -108,6 +109,15 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "torchballet-eval"
 
 
+def _learn(clips: Sequence[MotionClip]) -> MotionModel:
+    """The model as ``torchballet learn`` makes it: primitives plus free-mode estimates."""
+    from torchballet.learn import fit_clips
+    from torchballet.learn.free_mode import fit_free_mode
+
+    clips = list(clips)
+    return fit_free_mode(fit_clips(clips), clips)
+
+
 def _learn_code_hash() -> str:
     """A short hash of the learning code, so a cached model never outlives its code."""
     import torchballet.learn as learn
@@ -166,11 +176,10 @@ def synthetic_motions(
         one :class:`Motion` per seed.
     """
     from torchballet.data.synthetic import synthetic_ballet, synthetic_ballet_clip
-    from torchballet.learn import fit_clips
 
     model = cached_model(
         f"synthetic-n{n_train}-s{train_seed}-fps{fps:g}",
-        lambda: fit_clips(synthetic_ballet(n_sequences=n_train, fps=fps, seed=train_seed)),
+        lambda: _learn(synthetic_ballet(n_sequences=n_train, fps=fps, seed=train_seed)),
         cache,
     )
     out = []
@@ -216,8 +225,7 @@ def cmu_motions(
         ConfigError: when a trial's files are missing, or a test trial is in ``train``.
     """
     from torchballet import load_amc
-    from torchballet.data import MotionClip
-    from torchballet.learn import fit_clips
+
 
     cmu = Path(cmu_dir)
 
@@ -234,7 +242,7 @@ def cmu_motions(
             raise ConfigError(f"test trial {tid} is also a training trial ({', '.join(ids)})")
 
         def make(ids: tuple[str, ...] = ids) -> MotionModel:
-            return fit_clips([load(i) for i in ids])
+            return _learn([load(i) for i in ids])
 
         model = cached_model(f"cmu-{'+'.join(ids)}-fps{fps:g}", make, cache)
         angles = load(tid).angles
