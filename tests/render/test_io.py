@@ -81,9 +81,9 @@ def test_writer_that_cannot_open(tmp_path: Path, clip: torch.Tensor) -> None:
         write_video(target, clip, overwrite=True)
 
 
-def test_reading_stays_importable_from_render_io_for_one_transition() -> None:
-    import torchballet.data.video as video
+def test_reading_lives_only_in_data_video() -> None:
     import torchballet.render.io as io
 
-    assert io.iter_frames is video.iter_frames and io.read_video is video.read_video
-    assert io.IMAGE_SUFFIXES is video.IMAGE_SUFFIXES
+    # render/ draws and writes; reading is torchballet.data.video alone.
+    for name in ("iter_frames", "read_video", "IMAGE_SUFFIXES", "DEFAULT_FOLDER_FPS"):
+        assert not hasattr(io, name), name

@@ -69,8 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from torchballet.data import MotionClip
-    from torchballet.data.asf_amc import load_amc, parse_asf
+    from torchballet.data import MotionClip, load_amc, parse_asf
     from torchballet.errors import ConfigError
     from torchballet.learn import fit_clips
     from torchballet.learn.free_mode import fit_free_mode
@@ -126,20 +125,20 @@ def _run(args: argparse.Namespace) -> int:
         model.save(staged[out])
         if plots is not None:
             d = staged[plots]
-            plot_sentences(model.sentences, d / "sentences.png")
+            plot_sentences(model.training.sentences, d / "sentences.png")
             plot_vocabulary_graph(model, d / "vocabulary_graph.png")
             plot_segmentation(
                 model,
                 clips[0].angles[:, 0],
                 d / "segmentation.png",
-                segments=model.segments[0],
+                segments=model.training.segments[0],
                 truth=getattr(clips[0], "segments", [None])[0] or None,
                 fps=args.fps,
                 title=f"{clips[0].name}, right arm",
             )
-            plot_energy(model.energies, d / "energy.png")
+            plot_energy(model.training.energies, d / "energy.png")
     print(f"learned from {len(clips)} clips ({2 * len(clips)} arm sequences) in {took:.1f} s")
-    print(f"vocabulary: {' '.join(model.vocabulary)}")
+    print(f"vocabulary: {' '.join(model.training.vocabulary)}")
     print(model.summary())
     print(f"wrote {out}")
     if plots is not None:

@@ -61,7 +61,7 @@ def eval_synthetic(seed: int, n_sequences: int, options: dict, plots: Path | Non
     scores, pred, true = [], [], []
     for i, c in enumerate(clips):
         for a in range(2):
-            segs = model.segments[2 * i + a]
+            segs = model.training.segments[2 * i + a]
             scores.append(
                 boundary_scores(boundaries_of(segs), boundaries_of(c.segments[a]), tolerance=4)
             )
@@ -99,7 +99,7 @@ def eval_synthetic(seed: int, n_sequences: int, options: dict, plots: Path | Non
             model,
             clips[0].angles[:, 0],
             plots / f"synthetic_{seed}_segmentation.png",
-            segments=model.segments[0],
+            segments=model.training.segments[0],
             truth=clips[0].segments[0],
             fps=25.0,
             title=f"synthetic ballet seed {seed}, clip 0, right arm",
@@ -109,7 +109,7 @@ def eval_synthetic(seed: int, n_sequences: int, options: dict, plots: Path | Non
         "seed": seed,
         "frames": int(sum(c.n_frames for c in clips)),
         "fit_s": took,
-        "words": len(model.vocabulary),
+        "words": len(model.training.vocabulary),
         "primitives": model.n_primitives,
         "dynamic": model.n_primitives - n_static,
         "static": n_static,
@@ -119,7 +119,7 @@ def eval_synthetic(seed: int, n_sequences: int, options: dict, plots: Path | Non
         "heldout_boundary": pool_scores(held),
         "frame_accuracy": frame_accuracy(pred, true),
         "mean_purity": float(np.mean(purity)) if purity else 0.0,
-        "energy_first_last": [model.energies[0], model.energies[-1]],
+        "energy_first_last": [model.training.energies[0], model.training.energies[-1]],
     }
 
 
@@ -149,14 +149,14 @@ def eval_cmu05(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
             model,
             clips[0].angles[:, 0],
             plots / "cmu05_segmentation.png",
-            segments=model.segments[0],
+            segments=model.training.segments[0],
             fps=fps,
             title=f"{clips[0].name}, right arm",
         )
         plot_vocabulary_graph(model, plots / "cmu05_vocabulary_graph.png")
     n_static = sum(p.kind == "static" for p in model.primitives)
-    durs = [e - s for segs in model.segments for s, e, _ in segs]
-    count = Counter(k for segs in model.segments for _, _, k in segs)
+    durs = [e - s for segs in model.training.segments for s, e, _ in segs]
+    count = Counter(k for segs in model.training.segments for _, _, k in segs)
     singles = {
         kind: sum(1 for k, p in enumerate(model.primitives) if p.kind == kind and count[k] == 1)
         for kind in ("dynamic", "static")
@@ -167,8 +167,8 @@ def eval_cmu05(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
         "fps": fps,
         "load_s": t_load,
         "fit_s": took,
-        "words": len(model.vocabulary),
-        "vocabulary": model.vocabulary,
+        "words": len(model.training.vocabulary),
+        "vocabulary": model.training.vocabulary,
         "primitives": model.n_primitives,
         "dynamic": model.n_primitives - n_static,
         "static": n_static,
@@ -216,25 +216,26 @@ def eval_cmu86(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
         "fit_s": took,
         "true_boundaries": len(true_b),
         "primitives": model.n_primitives,
-        "words": len(model.vocabulary),
+        "words": len(model.training.vocabulary),
     }
     for a, arm in ((0, "right"), (1, "left")):
         res[f"primitive_{arm}"] = boundary_scores(
-            boundaries_of(model.segments[a]), true_b, windows=windows
+            boundaries_of(model.training.segments[a]), true_b, windows=windows
         )
     union = _merge(
-        boundaries_of(model.segments[0]) + boundaries_of(model.segments[1]), int(fps // 2)
+        boundaries_of(model.training.segments[0]) + boundaries_of(model.training.segments[1]),
+        int(fps // 2),
     )
     res["primitive_union"] = boundary_scores(union, true_b, windows=windows)
     # second MDL level: behaviours as words over primitive sentences
     if model.n_primitives <= len(LETTERS):
-        sents = ["".join(LETTERS[k] for _, _, k in segs) for segs in model.segments]
+        sents = ["".join(LETTERS[k] for _, _, k in segs) for segs in model.training.segments]
         t1 = time.perf_counter()
         voc = mdl_vocabulary(sents, node_limit=options.get("node_limit", 3000))
         res["behaviour_mdl_s"] = time.perf_counter() - t1
         res["behaviour_words"] = len(voc.words)
         for a, arm in ((0, "right"), (1, "left")):
-            segs, bounds, pos = model.segments[a], [], 0
+            segs, bounds, pos = model.training.segments[a], [], 0
             for w in voc.parses[a][:-1]:
                 pos += len(w)
                 bounds.append(segs[pos][0])
@@ -247,7 +248,7 @@ def eval_cmu86(cmu: Path, fps: float, options: dict, plots: Path | None) -> dict
             model,
             clip.angles[:, 0],
             plots / "cmu86_segmentation.png",
-            segments=model.segments[0],
+            segments=model.training.segments[0],
             truth=truth,
             fps=fps,
             title="86_01 right arm: primitives (top) and human labels (bottom)",

@@ -14,17 +14,7 @@ import numpy as np
 import torch
 
 from torchballet._checks import check_finite, check_shape
-
-# Transition only: reading moved to torchballet.data.video; iter_frames, read_video,
-# IMAGE_SUFFIXES and DEFAULT_FOLDER_FPS stay importable from here until
-# track/tracker.py, commands/_video.py and tests/robustness import them from there.
-from torchballet.data.video import (  # noqa: F401
-    DEFAULT_FOLDER_FPS,
-    IMAGE_SUFFIXES,
-    image_files,
-    iter_frames,
-    read_video,
-)
+from torchballet.data.video import image_files
 from torchballet.errors import ConfigError, ShapeError
 
 __all__ = ["write_video", "VIDEO_SUFFIXES"]
