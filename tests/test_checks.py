@@ -1,7 +1,14 @@
 import pytest
 import torch
 
-from torchballet._checks import as_float_tensor, check_finite, check_sequences, check_shape
+from torchballet._checks import (
+    as_float_tensor,
+    check_angle_frames,
+    check_finite,
+    check_sequences,
+    check_shape,
+    lookup,
+)
 from torchballet.errors import (
     ConfigError,
     ParseError,
@@ -96,3 +103,26 @@ def test_check_sequences_exceptions():
     bad[3, 1] = float("inf")
     with pytest.raises(ValueRangeError, match=r"sequences\[1\].*frame 3"):
         check_sequences([good, bad], 1)
+
+
+def test_check_angle_frames_smoke_and_exceptions() -> None:
+    a = check_angle_frames([[[0, 0, 0, 0], [0, 0, 0, 0]]])
+    assert a.shape == (1, 2, 4) and a.dtype == torch.float32
+    assert check_angle_frames(torch.zeros(3, 2, 4, dtype=torch.float64)).dtype == torch.float64
+    with pytest.raises(ShapeError, match=r"poses must have at least one frame"):
+        check_angle_frames(torch.zeros(0, 2, 4), "poses")
+    with pytest.raises(ShapeError):
+        check_angle_frames(torch.zeros(3, 2, 3))
+    bad = torch.zeros(4, 2, 4)
+    bad[3, 1, 2] = float("inf")
+    with pytest.raises(ValueRangeError, match="frame 3"):
+        check_angle_frames(bad)
+
+
+def test_lookup_names_the_valid_entries_in_registry_order() -> None:
+    reg = {"b": 1, "a": 2}
+    assert lookup(reg, "a", "letter", "letters") == 2
+    with pytest.raises(ConfigError, match=r"unknown letter 'c'; valid letters: b, a$"):
+        lookup(reg, "c", "letter", "letters")
+    with pytest.raises(ConfigError, match="valid letters"):
+        lookup(reg, ["unhashable"], "letter", "letters")

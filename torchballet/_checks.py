@@ -1,14 +1,24 @@
-"""Shape and finiteness checks used at the public boundary."""
+"""Shape, finiteness and name checks used at the public boundary."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TypeVar
 
 import torch
 
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 
-__all__ = ["check_shape", "check_finite", "check_sequences", "as_float_tensor"]
+__all__ = [
+    "check_shape",
+    "check_finite",
+    "check_sequences",
+    "check_angle_frames",
+    "as_float_tensor",
+    "lookup",
+]
+
+V = TypeVar("V")
 
 
 def check_shape(x: torch.Tensor, shape: Sequence[int | str | None], name: str) -> None:
@@ -127,3 +137,53 @@ def check_sequences(
         check_finite(x, name, frame_dim=0)
         out.append(x)
     return out
+
+
+def check_angle_frames(angles: object, name: str = "angles") -> torch.Tensor:
+    """Check a pose sequence of both arms, :math:`(T, A=2, J=4)` with ``T >= 1``, finite.
+
+    Args:
+        angles: array-like of shape :math:`(T, 2, 4)` in radians.
+        name: what the message calls it.
+
+    Returns:
+        ``angles`` as a floating tensor (float64 kept, others float32).
+
+    Raises:
+        ShapeError: not ``(T, 2, 4)``, or no frame.
+        ValueRangeError: a NaN or infinite value (names the frame).
+
+    Example:
+        >>> check_angle_frames([[[0.0] * 4] * 2]).shape
+        torch.Size([1, 2, 4])
+    """
+    a = as_float_tensor(angles, name)
+    check_shape(a, ("T", 2, 4), name)
+    if a.shape[0] == 0:
+        raise ShapeError(f"{name} must have at least one frame, got shape {tuple(a.shape)}")
+    check_finite(a, name, frame_dim=0)
+    return a
+
+
+def lookup(registry: Mapping[str, V], name: object, what: str, plural: str) -> V:
+    """The entry ``name`` of a registry of named configurations.
+
+    Args:
+        registry: names to entries, in the order the message lists them.
+        name: the name asked for.
+        what: what an entry is called in the message (``"tracker preset"``).
+        plural: the plural in the message (``"presets"``).
+
+    Raises:
+        ConfigError: (a ``ValueError``) for an unknown name, listing the valid ones.
+
+    Example:
+        >>> lookup({"a": 1, "b": 2}, "b", "letter", "letters")
+        2
+    """
+    try:
+        return registry[name]  # type: ignore[index]
+    except (KeyError, TypeError):
+        raise ConfigError(
+            f"unknown {what} {name!r}; valid {plural}: {', '.join(registry)}"
+        ) from None

@@ -42,7 +42,7 @@ def test_bad_input() -> None:
     bad[2, 0, 1] = float("nan")
     with pytest.raises(ValueRangeError, match="frame 2"):
         render_sketch(bad, body, cam)
-    with pytest.raises(ConfigError, match="valid: sketch"):
+    with pytest.raises(ConfigError, match="valid sketch styles: sketch"):
         render_sketch(torch.zeros(1, 2, 4), body, cam, style="nope")
     with pytest.raises(ConfigError):
         render_sketch(torch.zeros(1, 2, 4), body, cam, height=8, width=8)

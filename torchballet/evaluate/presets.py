@@ -22,6 +22,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from torchballet._checks import lookup
 from torchballet.body.camera import Camera
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
@@ -157,12 +158,7 @@ def get_preset(name: str | TrackerPreset) -> TrackerPreset:
     """
     if isinstance(name, TrackerPreset):
         return name
-    try:
-        return PRESETS[name]
-    except KeyError:
-        raise ConfigError(
-            f"unknown tracker preset {name!r}; valid presets: {', '.join(sorted(PRESETS))}"
-        ) from None
+    return lookup(PRESETS, name, "tracker preset", "presets")
 
 
 def build_tracker(

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
+from torchballet._checks import lookup
 from torchballet.body.camera import Camera
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
@@ -88,10 +89,7 @@ def get_world(name: str | World) -> World:
     """
     if isinstance(name, World):
         return name
-    try:
-        return WORLDS[name]
-    except KeyError:
-        raise ConfigError(f"unknown world {name!r}; valid worlds: {', '.join(WORLDS)}") from None
+    return lookup(WORLDS, name, "world", "worlds")
 
 
 def held_out_worlds() -> list[str]:

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import torch
 
-from torchballet._checks import as_float_tensor, check_finite, check_shape
+from torchballet._checks import as_float_tensor, check_angle_frames, check_finite, check_shape
 from torchballet.body.camera import Camera, project_points
 from torchballet.body.kinematics import ArmBody, forward_kinematics
 from torchballet.body.projection import limb_silhouettes
@@ -28,12 +28,7 @@ ARM_COLORS: tuple[Color, Color] = ((0.95, 0.25, 0.15), (0.15, 0.45, 0.95))
 
 
 def _check_angles(angles: object, name: str = "angles") -> torch.Tensor:
-    a = as_float_tensor(angles, name)
-    check_shape(a, ("T", 2, 4), name)
-    if a.shape[0] == 0:
-        raise ShapeError(f"{name} must have at least one frame, got shape {tuple(a.shape)}")
-    check_finite(a, name, frame_dim=0)
-    return a.detach().cpu().to(torch.float32)
+    return check_angle_frames(angles, name).detach().cpu().to(torch.float32)
 
 
 def _check_color(color: object, name: str) -> Color:

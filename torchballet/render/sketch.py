@@ -22,10 +22,10 @@ import cv2
 import numpy as np
 import torch
 
-from torchballet._checks import as_float_tensor, check_finite, check_shape
+from torchballet._checks import check_angle_frames, lookup
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody, forward_kinematics
-from torchballet.errors import ConfigError, ShapeError
+from torchballet.errors import ConfigError
 
 __all__ = ["SketchStyle", "SKETCH_STYLES", "get_sketch_style", "render_sketch"]
 
@@ -155,9 +155,7 @@ def get_sketch_style(style: str | SketchStyle) -> SketchStyle:
     """
     if isinstance(style, SketchStyle):
         return style
-    if style not in SKETCH_STYLES:
-        raise ConfigError(f"unknown sketch style {style!r}; valid: {', '.join(SKETCH_STYLES)}")
-    return SKETCH_STYLES[style]
+    return lookup(SKETCH_STYLES, style, "sketch style", "sketch styles")
 
 
 def _rgb(c: RGB | np.ndarray) -> np.ndarray:
@@ -383,11 +381,7 @@ def render_sketch(
         >>> render_sketch(torch.zeros(2, 2, 4), body, cam, height=48, width=64).shape
         torch.Size([2, 3, 48, 64])
     """
-    angles = as_float_tensor(angles, "angles")
-    check_shape(angles, ("T", 2, 4), "angles")
-    if angles.shape[0] == 0:
-        raise ShapeError("angles must have at least one frame, got shape (0, 2, 4)")
-    check_finite(angles, "angles", frame_dim=0)
+    angles = check_angle_frames(angles)
     if not (16 <= height <= 4096 and 16 <= width <= 4096):
         raise ConfigError(f"image size must be within 16..4096 pixels, got {height}x{width}")
     st = get_sketch_style(style)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
+from torchballet._checks import lookup
 from torchballet.errors import ConfigError
 
 __all__ = ["Material", "RenderStyle", "STYLES", "get_style", "texture"]
@@ -109,9 +110,7 @@ def get_style(style: str | RenderStyle) -> RenderStyle:
     """
     if isinstance(style, RenderStyle):
         return style
-    if style not in STYLES:
-        raise ConfigError(f"unknown render style {style!r}; valid styles: {sorted(STYLES)}")
-    return STYLES[style]
+    return lookup(STYLES, style, "render style", "styles")
 
 
 def texture(mat: Material, along: torch.Tensor, across: torch.Tensor) -> torch.Tensor:

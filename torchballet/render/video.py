@@ -36,11 +36,11 @@ import kornia
 import torch
 import torch.nn.functional as F
 
-from torchballet._checks import as_float_tensor, check_finite, check_shape
+from torchballet._checks import check_angle_frames
 from torchballet._warp import interp_rows
 from torchballet.body.camera import Camera
 from torchballet.body.kinematics import ArmBody, forward_kinematics
-from torchballet.errors import ConfigError, ShapeError
+from torchballet.errors import ConfigError
 from torchballet.render.backgrounds import background, check_size, rand
 from torchballet.render.geometry import arm_shapes, torso_shapes
 from torchballet.render.rasteriser import SS, rasterise
@@ -112,11 +112,7 @@ def render_video(
         >>> render_video(torch.zeros(2, 2, 4), body, cam, height=48, width=64).shape
         torch.Size([2, 3, 48, 64])
     """
-    angles = as_float_tensor(angles, "angles")
-    check_shape(angles, ("T", 2, 4), "angles")
-    if angles.shape[0] == 0:
-        raise ShapeError("angles must have at least one frame, got shape (0, 2, 4)")
-    check_finite(angles, "angles", frame_dim=0)
+    angles = check_angle_frames(angles)
     if not isinstance(body, ArmBody):
         raise ConfigError(f"body must be an ArmBody, got {type(body).__name__}")
     if not isinstance(camera, Camera):
