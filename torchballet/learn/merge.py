@@ -85,17 +85,20 @@ class MergeResult:
         return len(self.energies) - 1
 
 
-def _check_inputs(
+def _inputs(
     sequences: Sequence[torch.Tensor],
     segments: Sequence[Sequence[IndexSegment]],
     n_primitives: int,
     static: Sequence[bool],
-) -> None:
+) -> tuple[torch.Tensor, list[int], torch.Tensor]:
+    """Checked inputs: all frames ``(N, J)`` float64, sequence offsets, static flags ``(K,)``."""
     if len(static) != n_primitives:
         raise ConfigError(
             f"static needs {n_primitives} flags (one per primitive), got {len(static)}"
         )
     check_segments(sequences, segments, n_primitives)
+    data = torch.cat([x.to(torch.float64) for x in sequences])
+    return data, _offsets(sequences), torch.tensor([bool(v) for v in static])
 
 
 def _median_lengths(
@@ -189,20 +192,9 @@ def merge_deltas(
     Raises:
         ConfigError: on segments that do not tile the sequences or bad labels.
     """
-    _check_inputs(sequences, segments, n_primitives, static)
-    data = torch.cat([x.to(torch.float64) for x in sequences])
-    offsets = _offsets(sequences)
+    data, offsets, st = _inputs(sequences, segments, n_primitives, static)
     starts, lengths, labels = _flatten(segments, offsets)
-    return _deltas(
-        data,
-        starts,
-        lengths,
-        labels,
-        n_primitives,
-        torch.tensor([bool(v) for v in static]),
-        alpha,
-        min_length,
-    )
+    return _deltas(data, starts, lengths, labels, n_primitives, st, alpha, min_length)
 
 
 def _deltas(
@@ -283,10 +275,8 @@ def mdl_alpha(
     Raises:
         ConfigError: on segments that do not tile the sequences or bad labels.
     """
-    _check_inputs(sequences, segments, n_primitives, static)
-    data = torch.cat([x.to(torch.float64) for x in sequences])
-    starts, lengths, labels = _flatten(segments, _offsets(sequences))
-    st = torch.tensor([bool(v) for v in static])
+    data, offsets, st = _inputs(sequences, segments, n_primitives, static)
+    starts, lengths, labels = _flatten(segments, offsets)
     cost, ml = _group_costs(data, starts, lengths, labels, n_primitives, st, 0.0, min_length)
     used = torch.bincount(labels, minlength=n_primitives) > 0
     n, j = int(data.shape[0]), int(data.shape[1])
@@ -343,10 +333,7 @@ def merge_primitives(
         raise ConfigError(
             f"alpha >= 0, beta >= 0 and min_length >= 1 needed, got {alpha}, {beta}, {min_length}"
         )
-    _check_inputs(sequences, segments, n_primitives, static)
-    data = torch.cat([x.to(torch.float64) for x in sequences])
-    offsets = _offsets(sequences)
-    st = torch.tensor([bool(v) for v in static])
+    data, offsets, st = _inputs(sequences, segments, n_primitives, static)
     cur = [list(s) for s in segments]
     starts, lengths, labels = _flatten(cur, offsets)
     energy = _energy(data, starts, lengths, labels, n_primitives, st, alpha, beta, min_length)
