@@ -1,0 +1,670 @@
+"""Offline smoothing study: filling gaps in and denoising real mocap, against baselines.
+
+Real CMU dance (leave-one-trial-out: each trial's model is learned on the other
+subject-05 trials, :func:`~torchballet.evaluate.tracking.cmu_motions`) gets Gaussian
+noise on every angle and loses a share of its frames in gaps of a few frames up to a
+second (:class:`Condition`). Every method then estimates all frames from the same
+corrupted copy, in the same run:
+
+* interpolation across the gaps of the noisy observations: ``hold_last`` (causal),
+  ``linear``, ``cubic_spline`` (SciPy's not-a-knot cubic spline through the seen
+  frames) and ``smoothing_spline`` (SciPy's cubic smoothing spline, its smoothing
+  chosen per joint by generalised cross-validation: a strong generic smoother);
+* particle filters with the angle likelihood, online: ``cv_filter`` (constant
+  velocity) and ``mixture_filter`` (the learned primitives);
+* their offline smoothing by :func:`~torchballet.track.smoother.smooth`:
+  ``cv_smoother`` and ``mixture_smoother`` (the Gaussian two-filter smoother's
+  angles), ``mixture_smoother_particles`` (the mixture's particles re-weighted by the
+  smoother: where the primitives' own paths would bridge a gap).
+
+Errors are the mean elbow and wrist distance in centimetres with the subject's own
+skeleton (:func:`~torchballet.evaluate.metrics.joint_errors_cm`, free of the angle
+convention), on the missing frames (``gap_cm``) and on the seen ones (``seen_cm``,
+beside the raw observations' own error). Settings are chosen on the tuning trials
+(:data:`TUNING_TRIALS`, 05_02-05_04) only; the others are held out.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from torchballet.errors import ConfigError
+from torchballet.evaluate.metrics import joint_errors_cm
+from torchballet.evaluate.tables import markdown_table
+from torchballet.likelihood.angles import AngleLikelihood
+from torchballet.track import (
+    ConstantVelocityConfig,
+    ConstantVelocityDynamics,
+    MixtureConfig,
+    MixtureDynamics,
+    Tracker,
+)
+from torchballet.track.smoother import SmootherConfig, rts_smooth, smooth
+
+__all__ = [
+    "Condition",
+    "CONDITIONS",
+    "TUNING_TRIALS",
+    "HELD_OUT_TRIALS",
+    "METHODS",
+    "CV_CONFIG",
+    "gap_mask",
+    "corrupt",
+    "hold_last",
+    "linear_fill",
+    "cubic_spline_fill",
+    "smoothing_spline_fill",
+    "observation_smoother",
+    "smoothing_study",
+    "hash_seed",
+    "tune_smoother",
+    "tune_constant_velocity",
+    "smoothing_markdown",
+]
+
+#: Trials the settings are chosen on.
+TUNING_TRIALS = ("05_02", "05_03", "05_04")
+#: Trials reported as results (86_01: another subject, walking and boxing).
+HELD_OUT_TRIALS = ("05_05", "05_06", "05_07", "05_08", "86_01")
+#: Every method of :func:`smoothing_study`, in table order.
+METHODS = (
+    "hold_last",
+    "linear",
+    "cubic_spline",
+    "smoothing_spline",
+    "cv_filter",
+    "cv_smoother",
+    "mixture_filter",
+    "mixture_smoother",
+    "mixture_smoother_particles",
+)
+#: Constant velocity for real dance (the default's 0.03 rad per frame cannot follow
+#: 0.2 rad per frame and loses the arms); chosen on the tuning trials
+#: (:func:`tune_constant_velocity`, lowest mean error over all frames).
+CV_CONFIG = ConstantVelocityConfig(position_std=0.2, velocity_std=0.05, damping=0.5)
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One corruption of the clean mocap.
+
+    Attributes:
+        name: for tables, e.g. ``"6deg_gaps5-15"``.
+        noise_deg: standard deviation of the Gaussian noise on every angle, degrees.
+        gap_min: shortest gap, frames.
+        gap_max: longest gap, frames.
+        missing: share of the frames removed (gaps are added until it is reached).
+    """
+
+    name: str
+    noise_deg: float
+    gap_min: int
+    gap_max: int
+    missing: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (self.noise_deg > 0 and math.isfinite(self.noise_deg)):
+            raise ConfigError(f"Condition {self.name}: noise_deg must be > 0")
+        if not 1 <= self.gap_min <= self.gap_max:
+            raise ConfigError(f"Condition {self.name}: need 1 <= gap_min <= gap_max")
+        if not 0.0 < self.missing < 0.9:
+            raise ConfigError(f"Condition {self.name}: missing must be in (0, 0.9)")
+
+
+#: The issue's setting (6 degrees, 30% in gaps of 5-15 frames at 25 fps) first, then
+#: other noise levels and gap lengths (up to 25 frames: one second).
+CONDITIONS = (
+    Condition("6deg_gaps5-15", 6.0, 5, 15),
+    Condition("2deg_gaps5-15", 2.0, 5, 15),
+    Condition("10deg_gaps5-15", 10.0, 5, 15),
+    Condition("6deg_gaps2-4", 6.0, 2, 4),
+    Condition("6deg_gaps15-25", 6.0, 15, 25),
+)
+
+
+# --------------------------------------------------------------------------- corruption
+
+
+def gap_mask(
+    n_frames: int, gap_min: int, gap_max: int, share: float, generator: torch.Generator
+) -> torch.Tensor:
+    """Missing frames in gaps of ``gap_min..gap_max`` frames until ``share`` is reached.
+
+    The first and the last frame are always kept (every method starts from a seen
+    frame and no gap is open-ended); gaps may touch and merge into longer ones.
+
+    Args:
+        n_frames: ``T``.
+        gap_min: shortest gap.
+        gap_max: longest gap.
+        share: target share of missing frames.
+        generator: the source of randomness.
+
+    Returns:
+        bool :math:`(T,)`, True where missing.
+
+    Example:
+        >>> m = gap_mask(100, 5, 10, 0.3, torch.Generator().manual_seed(0))
+        >>> bool(m[0] or m[-1]), 0.3 <= float(m.float().mean()) < 0.45
+        (False, True)
+    """
+    if n_frames < gap_max + 2:
+        raise ConfigError(f"{n_frames} frames are too few for gaps of up to {gap_max}")
+    miss = torch.zeros(n_frames, dtype=torch.bool)
+    while float(miss.float().mean()) < share:
+        length = int(torch.randint(gap_min, gap_max + 1, (1,), generator=generator))
+        start = int(torch.randint(1, n_frames - length, (1,), generator=generator))
+        miss[start : start + length] = True
+    return miss
+
+
+def corrupt(
+    truth: torch.Tensor, condition: Condition, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Noisy observations with missing frames (NaN).
+
+    Args:
+        truth: clean angles :math:`(T, A, J)`, radians.
+        condition: the noise and gaps.
+        generator: the source of randomness.
+
+    Returns:
+        ``(observations (T, A, J) with NaN rows, missing (T,) bool)``.
+    """
+    miss = gap_mask(
+        truth.shape[0], condition.gap_min, condition.gap_max, condition.missing, generator
+    )
+    noise = math.radians(condition.noise_deg) * torch.randn(truth.shape, generator=generator)
+    obs = truth + noise
+    obs[miss] = math.nan
+    return obs, miss
+
+
+# --------------------------------------------------------------------------- baselines
+
+
+def _columns(obs: torch.Tensor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(frame times (T,), seen (T,) bool, values (T, A * J) float64)``."""
+    t = np.arange(obs.shape[0], dtype=np.float64)
+    y = obs.reshape(obs.shape[0], -1).double().numpy()
+    seen = ~np.isnan(y).any(-1)
+    if seen.sum() < 2:
+        raise ConfigError("interpolation needs at least two seen frames")
+    return t, seen, y
+
+
+def _back(values: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+    return torch.from_numpy(values).to(torch.float32).reshape(like.shape)
+
+
+def hold_last(obs: torch.Tensor) -> torch.Tensor:
+    """The causal baseline: a missing frame repeats the last seen one.
+
+    Args:
+        obs: :math:`(T, A, J)`, NaN rows missing (frames before the first seen one
+            take it).
+
+    Returns:
+        :math:`(T, A, J)`.
+
+    Example:
+        >>> x = torch.tensor([1.0, float("nan"), 3.0]).view(3, 1, 1).expand(3, 2, 4)
+        >>> hold_last(x)[:, 0, 0].tolist()
+        [1.0, 1.0, 3.0]
+    """
+    t, seen, y = _columns(obs)
+    idx = np.where(seen, np.arange(len(t)), 0)
+    idx = np.maximum.accumulate(idx)
+    idx = np.where(np.arange(len(t)) < np.argmax(seen), np.argmax(seen), idx)
+    return _back(y[idx], obs)
+
+
+def linear_fill(obs: torch.Tensor) -> torch.Tensor:
+    """Linear interpolation across each gap of the seen frames (constant at the ends)."""
+    t, seen, y = _columns(obs)
+    out = np.stack([np.interp(t, t[seen], y[seen, c]) for c in range(y.shape[1])], -1)
+    return _back(out, obs)
+
+
+def cubic_spline_fill(obs: torch.Tensor) -> torch.Tensor:
+    """SciPy's not-a-knot cubic spline through every seen frame."""
+    from scipy.interpolate import CubicSpline
+
+    t, seen, y = _columns(obs)
+    return _back(CubicSpline(t[seen], y[seen], axis=0)(t), obs)
+
+
+def smoothing_spline_fill(obs: torch.Tensor) -> torch.Tensor:
+    """SciPy's cubic smoothing spline per joint, smoothing chosen by GCV."""
+    from scipy.interpolate import make_smoothing_spline
+
+    t, seen, y = _columns(obs)
+    cols = [make_smoothing_spline(t[seen], y[seen, c])(t) for c in range(y.shape[1])]
+    return _back(np.stack(cols, -1), obs)
+
+
+def observation_smoother(
+    obs: torch.Tensor, noise_std: float, fps: float, config: SmootherConfig
+) -> torch.Tensor:
+    """The smoother's Gaussian pass run on the observations themselves (for tuning).
+
+    With a Gaussian angle likelihood the pseudo-observations that
+    :func:`~torchballet.track.smoother.smooth` recovers from a filter run are the
+    observations with precision ``1 / noise_std^2`` (``tests/track/test_smoother.py``
+    checks this), so the Gaussian pass can be tuned without running a filter.
+
+    Args:
+        obs: :math:`(T, A, J)`, NaN missing.
+        noise_std: radians.
+        fps: frame rate.
+        config: the smoother's settings.
+
+    Returns:
+        the smoothed angles :math:`(T, A, J)`.
+    """
+    t_len, a, j = obs.shape
+    x = obs.double().permute(1, 0, 2)  # (A, T, J)
+    seen = ~torch.isnan(x)
+    prec = seen.double() / noise_std**2
+    lam = torch.diag_embed(prec)
+    eta = torch.where(seen, x, torch.zeros_like(x)) * prec
+    first = x[:, int(torch.nonzero(seen.all(-1).all(0))[0])]
+    g = rts_smooth(
+        lam,
+        eta,
+        first,
+        dt=1.0 / fps,
+        accel_std=config.accel_std,
+        init_std=config.init_std,
+        init_velocity_std=config.init_velocity_std,
+        velocity_damping=config.velocity_damping,
+        position_std=config.position_std,
+    )
+    return g.mean.permute(1, 0, 2).to(torch.float32)
+
+
+# --------------------------------------------------------------------------- the study
+
+
+def _errors(est: torch.Tensor, truth: torch.Tensor, miss: torch.Tensor, body: Any) -> dict:
+    e = joint_errors_cm(est.float(), truth.float(), body)
+    return {"gap_cm": float(e[miss].mean()), "seen_cm": float(e[~miss].mean())}
+
+
+def _track(
+    model: Any,
+    dynamics: Any,
+    obs: torch.Tensor,
+    noise: float,
+    n_particles: int,
+    seed: int,
+    fps: float,
+    config: SmootherConfig,
+) -> tuple[torch.Tensor, Any]:
+    res = Tracker(
+        model, AngleLikelihood(noise), n_particles=n_particles, dynamics=dynamics, seed=seed
+    ).track(obs, obs[0], progress=False, keep_history=True)
+    return res.angles[0], smooth(res, dynamics, fps, config)
+
+
+def _body(cmu: Path, trial: str) -> Any:
+    from torchballet.data import body_from_asf
+
+    return body_from_asf(cmu / f"{trial.split('_')[0]}.asf")
+
+
+def smoothing_study(
+    cmu_dir: str | Path,
+    trials: Sequence[str] = TUNING_TRIALS + HELD_OUT_TRIALS,
+    conditions: Sequence[Condition] = CONDITIONS,
+    *,
+    n_particles: int = 256,
+    repeats: int = 1,
+    max_frames: int | None = 500,
+    fps: float = 25.0,
+    smoother: SmootherConfig | None = None,
+    mixture: MixtureConfig | None = None,
+    constant_velocity: ConstantVelocityConfig = CV_CONFIG,
+    methods: Sequence[str] = METHODS,
+    cache: Path | None = None,
+    log: Log | None = None,
+) -> dict[str, Any]:
+    """Every method on every trial, condition and repeat; per-row and summary errors.
+
+    Args:
+        cmu_dir: the CMU samples folder.
+        trials: test trials (leave-one-trial-out models).
+        conditions: the corruptions.
+        n_particles: ``P`` of the particle filters.
+        repeats: corruptions per trial and condition (seeds ``0..repeats-1``; the
+            tracker seed is the repeat).
+        max_frames: first frames kept of each trial (``None``: all).
+        fps: the rate the capture is resampled to (the models are learned at it).
+        smoother: the smoother's settings (defaults when ``None``).
+        mixture: the mixture's settings (``None``: ``MixtureConfig.for_mocap()``,
+            which gave the better smoothed particles on the tuning trials).
+        constant_velocity: the constant-velocity filter's settings.
+        methods: the methods to run (a subset of :data:`METHODS`).
+        cache: model cache folder (``None``: learn every model).
+        log: progress lines (``None``: silent).
+
+    Returns:
+        ``{"settings", "rows", "summary"}``: per trial, condition, repeat and method
+        the gap and seen errors (cm) and the raw observations' seen error; per
+        condition, role (tuning / held out) and method the mean over trials, with
+        the ratios of the gap error to the baselines'.
+
+    Raises:
+        ConfigError: for an unknown method or missing data.
+    """
+    from torchballet.evaluate.tracking import cmu_motions
+
+    unknown = sorted(set(methods) - set(METHODS))
+    if unknown:
+        raise ConfigError(f"unknown methods {unknown}; valid: {', '.join(METHODS)}")
+    cfg = smoother or SmootherConfig()
+    mix_cfg = mixture or MixtureConfig.for_mocap()
+    cmu = Path(cmu_dir)
+    motions = cmu_motions(cmu, trials, max_frames, fps=fps, cache=cache)
+    rows: list[dict[str, Any]] = []
+    for motion in motions:
+        trial = motion.name.removeprefix("cmu_")
+        role = "tuning" if trial in TUNING_TRIALS else "held-out"
+        body = _body(cmu, trial)
+        truth = motion.angles
+        for ci, cond in enumerate(conditions):
+            for rep in range(repeats):
+                gen = torch.Generator().manual_seed(hash_seed(trial, ci, rep))
+                obs, miss = corrupt(truth, cond, gen)
+                noise = math.radians(cond.noise_deg)
+                t0 = time.perf_counter()
+                est: dict[str, torch.Tensor] = {}
+                fills = {
+                    "hold_last": hold_last,
+                    "linear": linear_fill,
+                    "cubic_spline": cubic_spline_fill,
+                    "smoothing_spline": smoothing_spline_fill,
+                }
+                for name, fill in fills.items():
+                    if name in methods:
+                        est[name] = fill(obs)
+                if {"cv_filter", "cv_smoother"} & set(methods):
+                    dyn = ConstantVelocityDynamics(constant_velocity)
+                    filt, sm = _track(motion.model, dyn, obs, noise, n_particles, rep, fps, cfg)
+                    est["cv_filter"], est["cv_smoother"] = filt, sm.angles[0]
+                mix_names = {"mixture_filter", "mixture_smoother", "mixture_smoother_particles"}
+                if mix_names & set(methods):
+                    dyn_m = MixtureDynamics(motion.model, mix_cfg)
+                    filt, sm = _track(motion.model, dyn_m, obs, noise, n_particles, rep, fps, cfg)
+                    est["mixture_filter"] = filt
+                    est["mixture_smoother"] = sm.angles[0]
+                    est["mixture_smoother_particles"] = sm.particle_angles[0]
+                raw = joint_errors_cm(torch.nan_to_num(obs)[~miss], truth[~miss], body)
+                row: dict[str, Any] = {
+                    "trial": trial,
+                    "role": role,
+                    "condition": cond.name,
+                    "repeat": rep,
+                    "frames": int(truth.shape[0]),
+                    "missing_frames": int(miss.sum()),
+                    "raw_seen_cm": float(raw.mean()),
+                    "seconds": 0.0,
+                }
+                for name in methods:
+                    row[name] = _errors(est[name], truth, miss, body)
+                row["seconds"] = round(time.perf_counter() - t0, 1)
+                rows.append(row)
+                if log is not None:
+                    short = " ".join(
+                        f"{n}={row[n]['gap_cm']:.1f}/{row[n]['seen_cm']:.1f}" for n in methods
+                    )
+                    log(f"{trial} {cond.name} r{rep}: raw {row['raw_seen_cm']:.1f} {short}")
+    return {
+        "settings": {
+            "trials": list(trials),
+            "conditions": [asdict(c) for c in conditions],
+            "n_particles": n_particles,
+            "repeats": repeats,
+            "max_frames": max_frames,
+            "fps": fps,
+            "smoother": asdict(cfg),
+            "mixture": asdict(mix_cfg),
+            "constant_velocity": asdict(constant_velocity),
+            "tuning_trials": list(TUNING_TRIALS),
+            "methods": list(methods),
+        },
+        "rows": rows,
+        "summary": _summarize(rows, conditions, methods),
+    }
+
+
+def hash_seed(trial: str, condition: int, repeat: int) -> int:
+    """A seed per trial, condition index and repeat, stable across runs and platforms."""
+    digits = int("".join(ch for ch in trial if ch.isdigit()) or "0")
+    return (digits * 1000 + condition) * 1000 + repeat
+
+
+def _summarize(
+    rows: list[dict[str, Any]], conditions: Sequence[Condition], methods: Sequence[str]
+) -> list[dict[str, Any]]:
+    """Per condition and role: mean over trials (and repeats) of each method's errors."""
+    out = []
+    for cond in conditions:
+        for role in ("tuning", "held-out"):
+            sel = [r for r in rows if r["condition"] == cond.name and r["role"] == role]
+            if not sel:
+                continue
+            trials = sorted({r["trial"] for r in sel})
+
+            def trial_mean(
+                key: str, field: str | None, sel: list = sel, trials: list = trials
+            ) -> float:
+                per = []
+                for t in trials:
+                    vals = [
+                        r[key] if field is None else r[key][field] for r in sel if r["trial"] == t
+                    ]
+                    per.append(sum(vals) / len(vals))
+                return sum(per) / len(per)
+
+            entry: dict[str, Any] = {
+                "condition": cond.name,
+                "role": role,
+                "trials": trials,
+                "raw_seen_cm": round(trial_mean("raw_seen_cm", None), 2),
+            }
+            for m in methods:
+                entry[m] = {
+                    "gap_cm": round(trial_mean(m, "gap_cm"), 2),
+                    "seen_cm": round(trial_mean(m, "seen_cm"), 2),
+                }
+            if "mixture_smoother" in methods:
+                sm = trial_mean("mixture_smoother", "gap_cm")
+                entry["smoother_gap_ratio"] = {
+                    b: round(sm / trial_mean(b, "gap_cm"), 3)
+                    for b in ("hold_last", "linear", "cubic_spline", "smoothing_spline")
+                    if b in methods
+                }
+            out.append(entry)
+    return out
+
+
+# --------------------------------------------------------------------------- tuning
+
+
+def tune_smoother(
+    cmu_dir: str | Path,
+    grid: Sequence[SmootherConfig],
+    conditions: Sequence[Condition] = CONDITIONS,
+    *,
+    trials: Sequence[str] = TUNING_TRIALS,
+    repeats: int = 2,
+    max_frames: int | None = 500,
+    fps: float = 25.0,
+    log: Log | None = None,
+) -> dict[str, Any]:
+    """Mean gap and seen error of each smoother setting on the tuning trials.
+
+    The Gaussian pass runs on the observations (:func:`observation_smoother`),
+    which is what it sees from a run with the angle likelihood; no model is needed.
+
+    Args:
+        cmu_dir: the CMU samples folder.
+        grid: the settings to compare.
+        conditions: the corruptions (each trial, condition and repeat as in the study).
+        trials: where to tune (refused: any held-out trial).
+        repeats: corruptions per trial and condition.
+        max_frames: first frames kept of each trial.
+        fps: the resampling rate.
+        log: progress lines.
+
+    Returns:
+        ``{"rows": per setting the mean gap and seen cm over trials x conditions x
+        repeats (conditions weighted equally), "best": the setting with the lowest
+        mean gap error}``.
+
+    Raises:
+        ConfigError: when a held-out trial is asked for.
+    """
+    from torchballet import load_amc
+
+    bad = sorted(set(trials) & set(HELD_OUT_TRIALS))
+    if bad:
+        raise ConfigError(f"tuning on held-out trials {bad} is not allowed")
+    cmu = Path(cmu_dir)
+    data = []
+    for trial in trials:
+        asf = cmu / f"{trial.split('_')[0]}.asf"
+        truth = load_amc(asf, cmu / f"{trial}.amc").resample(fps).angles[:max_frames]
+        body = _body(cmu, trial)
+        for ci, cond in enumerate(conditions):
+            for rep in range(repeats):
+                gen = torch.Generator().manual_seed(hash_seed(trial, ci, rep))
+                obs, miss = corrupt(truth, cond, gen)
+                data.append((truth, obs, miss, body, math.radians(cond.noise_deg)))
+    rows = []
+    for cfg in grid:
+        gaps, seens = [], []
+        for truth, obs, miss, body, noise in data:
+            e = _errors(observation_smoother(obs, noise, fps, cfg), truth, miss, body)
+            gaps.append(e["gap_cm"])
+            seens.append(e["seen_cm"])
+        row = {**asdict(cfg), "gap_cm": round(float(np.mean(gaps)), 3)}
+        row["seen_cm"] = round(float(np.mean(seens)), 3)
+        rows.append(row)
+        if log is not None:
+            log(str(row))
+    best = min(rows, key=lambda r: r["gap_cm"])
+    return {"trials": list(trials), "repeats": repeats, "rows": rows, "best": best}
+
+
+def tune_constant_velocity(
+    cmu_dir: str | Path,
+    grid: Sequence[ConstantVelocityConfig],
+    conditions: Sequence[Condition] = CONDITIONS,
+    *,
+    trials: Sequence[str] = TUNING_TRIALS,
+    n_particles: int = 256,
+    max_frames: int | None = 500,
+    cache: Path | None = None,
+    log: Log | None = None,
+) -> dict[str, Any]:
+    """The constant-velocity filter's error per setting on the tuning trials.
+
+    Args:
+        cmu_dir: the CMU samples folder.
+        grid: the settings to compare.
+        conditions: the corruptions.
+        trials: where to tune (refused: any held-out trial).
+        n_particles: ``P``.
+        max_frames: first frames kept of each trial.
+        cache: model cache folder.
+        log: progress lines.
+
+    Returns:
+        ``{"rows": per setting the mean error over all frames, the gaps and the seen
+        frames (cm), "best": the lowest over all frames}``.
+
+    Raises:
+        ConfigError: when a held-out trial is asked for.
+    """
+    bad = sorted(set(trials) & set(HELD_OUT_TRIALS))
+    if bad:
+        raise ConfigError(f"tuning on held-out trials {bad} is not allowed")
+    rows = []
+    for cv in grid:
+        res = smoothing_study(
+            cmu_dir,
+            trials,
+            conditions,
+            n_particles=n_particles,
+            max_frames=max_frames,
+            constant_velocity=cv,
+            methods=("cv_filter",),
+            cache=cache,
+        )
+        every, gaps, seens = [], [], []
+        for r in res["rows"]:
+            e, n_miss, n = r["cv_filter"], r["missing_frames"], r["frames"]
+            every.append((e["gap_cm"] * n_miss + e["seen_cm"] * (n - n_miss)) / n)
+            gaps.append(e["gap_cm"])
+            seens.append(e["seen_cm"])
+        row = {**asdict(cv), "all_cm": round(float(np.mean(every)), 2)}
+        row.update(gap_cm=round(float(np.mean(gaps)), 2), seen_cm=round(float(np.mean(seens)), 2))
+        rows.append(row)
+        if log is not None:
+            log(str(row))
+    return {"trials": list(trials), "rows": rows, "best": min(rows, key=lambda r: r["all_cm"])}
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def smoothing_markdown(result: dict[str, Any]) -> str:
+    """Markdown tables of :func:`smoothing_study`'s result (gap and seen errors)."""
+    methods = result["settings"]["methods"]
+    lines = []
+    for what, field in (("missing", "gap_cm"), ("seen", "seen_cm")):
+        rows = []
+        for e in result["summary"]:
+            r = {"condition": e["condition"], "role": e["role"], "raw": e["raw_seen_cm"]}
+            for m in methods:
+                r[m] = e[m][field]
+            rows.append(r)
+        cols = [("condition", "condition"), ("role", "trials")]
+        if field == "seen_cm":
+            cols.append(("raw", "raw obs"))
+        cols += [(m, m) for m in methods]
+        lines += [
+            f"Mean elbow/wrist error (cm) on the {what} frames, mean over trials:",
+            "",
+            markdown_table(rows, cols),
+            "",
+        ]
+    ratio_rows = [
+        {"condition": e["condition"], "role": e["role"], **e["smoother_gap_ratio"]}
+        for e in result["summary"]
+        if "smoother_gap_ratio" in e
+    ]
+    if ratio_rows:
+        keys = [k for k in ratio_rows[0] if k not in ("condition", "role")]
+        lines += [
+            "mixture_smoother gap error as a multiple of each baseline's:",
+            "",
+            markdown_table(
+                ratio_rows,
+                [("condition", "condition"), ("role", "trials")] + [(k, f"x {k}") for k in keys],
+            ),
+            "",
+        ]
+    return "\n".join(lines)
