@@ -13,7 +13,9 @@ from typing import NamedTuple
 import torch
 
 from torchballet.errors import ConfigError
+from torchballet.track import generators as G
 from torchballet.track.contracts import DynamicsModel, check_init_angles
+from torchballet.track.generators import Generators
 
 __all__ = ["ConstantVelocityConfig", "ConstantVelocityState", "ConstantVelocityDynamics"]
 
@@ -79,30 +81,30 @@ class ConstantVelocityDynamics(DynamicsModel[ConstantVelocityState]):
         self.dtype = dtype
 
     def initialize(
-        self, init_angles: torch.Tensor, n_particles: int, generator: torch.Generator | None = None
+        self, init_angles: torch.Tensor, n_particles: int, generator: Generators = None
     ) -> ConstantVelocityState:
         """Particles around the initial angles, at rest.
 
         Args:
             init_angles: radians with shape :math:`(B, A, J)`.
             n_particles: ``P``.
-            generator: source of randomness.
+            generator: source of randomness: one generator, or one per video.
         """
         check_init_angles(init_angles, self.n_joints, n_particles)
         init = init_angles.to(self.dtype)
         b, a, j = init.shape
-        noise = torch.randn(b, n_particles, a, j, generator=generator, dtype=self.dtype)
+        noise = G.randn((b, n_particles, a, j), generator, self.dtype)
         angles = init.unsqueeze(1) + self.config.init_std * noise
         return ConstantVelocityState(angles, torch.zeros_like(angles))
 
     def predict(
-        self, state: ConstantVelocityState, generator: torch.Generator | None = None
+        self, state: ConstantVelocityState, generator: Generators = None
     ) -> ConstantVelocityState:
         """Advance every particle by one frame."""
         c = self.config
         th, v = state
-        u = torch.randn(v.shape, generator=generator, dtype=v.dtype)
-        e = torch.randn(th.shape, generator=generator, dtype=th.dtype)
+        u = G.randn(v.shape, generator, v.dtype)
+        e = G.randn(th.shape, generator, th.dtype)
         v = c.damping * v + c.velocity_std * u
         return ConstantVelocityState(th + v + c.position_std * e, v)
 

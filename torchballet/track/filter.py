@@ -154,8 +154,10 @@ def condensation_step(
     per_arm = log_weights.dim() == 3
     if per_arm:
         b, p, a = log_weights.shape
-        rows = log_weights.permute(0, 2, 1).reshape(b * a, p)
-        ll = ll.permute(0, 2, 1).reshape(b * a, p)
+        # Contiguous rows whatever B: with B = 1 the reshape is a strided view, whose
+        # reductions round differently, and a video must get the same numbers alone.
+        rows = log_weights.permute(0, 2, 1).contiguous().view(b * a, p)
+        ll = ll.permute(0, 2, 1).contiguous().view(b * a, p)
     else:
         rows = log_weights
     post, evidence, degenerate = reweight(rows, ll)
