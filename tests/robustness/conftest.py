@@ -24,10 +24,11 @@ from torchballet.learn.model import MotionModel, Primitive
 #: Reasons of the strict xfails, by owner, so the report can route them.
 OWNER_DATA = "data/ parsers (range checks, issue 14 item 5)"
 OWNER_MODEL = "learn/model.py (validate model files completely on load)"
-OWNER_TRACK = "track/ (tracker input checks, issue 14 items 5-7)"
-OWNER_LEARN = "learn/ (fit and sample input checks, issue 14 item 6)"
+OWNER_TRACK = "track/ and likelihood/ (tracker input checks, issue 14 items 5-7)"
+OWNER_LEARN = "learn/ (fit and MotionModel.sample input checks, issue 14 item 6)"
 OWNER_RENDER = "render/ (video reading and frame checks)"
 OWNER_BODY = "body/ (camera and kinematics argument checks)"
+OWNER_CLIP = "data/clip.py (MotionClip fps checks)"
 
 H, W = 48, 64
 

@@ -166,7 +166,6 @@ def test_image_tracker_camera_for_another_size() -> None:
         Tracker(tiny_model(), lik, n_particles=8).track(_frames(), INIT)
 
 
-@xfail_track
 def test_video_result_independent_of_batch_mates() -> None:
     a, b = _frames(4, seed=1), _frames(4, seed=2)
     alone = _image_tracker(seed=0).track(a, INIT).angles[0]

@@ -99,6 +99,13 @@ BAD: list[tuple[str, Mutation]] = [
     ("segment_bad_primitive", _set("segments", [[[0, 6, 7]]])),
     ("segment_end_before_start", _set("segments", [[[6, 0, 0]]])),
     ("vocabulary_not_list", _set("vocabulary", 3)),
+    ("noise_var_nan", _set("noise_var", NAN)),
+    ("noise_var_negative", _set("noise_var", -1.0)),
+    ("segment_penalty_inf", _set("segment_penalty", math.inf)),
+    ("behaviour_segments_not_list", _set("behaviour_segments", 3)),
+    ("free_mode_garbage", _set("free_mode", {"x": 1})),
+    ("free_mode_str", _set("free_mode", "on")),
+    ("sentences_not_list", _set("sentences", 7)),
     pytest.param("energies_nan", _set("energies", [NAN]), marks=xfail_model),
     pytest.param(
         "symbol_centers_nan", _set("symbol_centers", torch.full((3, 4), NAN)), marks=xfail_model

@@ -26,9 +26,10 @@ import os
 import shutil
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeVar
 
 from torchballet.errors import ConfigError, ParseError, TorchballetError
 
@@ -43,11 +44,14 @@ __all__ = [
     "input_file",
     "input_path",
     "reading",
+    "load_quietly",
     "OutputPlan",
     "EXIT_USAGE",
     "EXIT_INTERRUPTED",
     "MAX_SEED",
 ]
+
+T = TypeVar("T")
 
 #: Exit code of every user mistake (argparse uses the same).
 EXIT_USAGE = 2
@@ -217,6 +221,20 @@ def reading(path: str | os.PathLike[str]) -> Iterator[None]:
         if exc.filename is None and not isinstance(exc, TorchballetError):
             exc.filename = os.fspath(path)
         raise
+
+
+def load_quietly(load: Callable[[], T]) -> T:
+    """Call ``load()``; its warnings are shown only when it succeeds.
+
+    A file that fails to load is reported in one line; the warnings the reader raised
+    on the way (torch's note on an unexpected pickle protocol, say) would only bury it.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = load()
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return result
 
 
 # --------------------------------------------------------------------------- outputs

@@ -65,7 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     plan = _io.OutputPlan("synth", overwrite=args.overwrite)
     out = plan.folder(args.out, OUTPUT_FILES, "--out")
     with _io.reading(model_path):
-        model = MotionModel.load(model_path)
+        model = _io.load_quietly(lambda: MotionModel.load(model_path))
     body = ArmBody()
     cam = Camera.fit_to_image(body, 240, 320, yaw=math.radians(args.yaw))
     with plan.staged() as staged:

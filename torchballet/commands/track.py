@@ -259,7 +259,7 @@ def _run(args: argparse.Namespace) -> int:
     # 2. Parse the inputs (cheap): the pose, the model, the video's first frame.
     init = load_init_angles(init_path)
     with _io.reading(model_path):
-        model = MotionModel.load(model_path)
+        model = _io.load_quietly(lambda: MotionModel.load(model_path))
     video = open_video(video_path)
     body = ArmBody()
     camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(args.yaw))
