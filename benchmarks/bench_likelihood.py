@@ -6,11 +6,18 @@ is >= 30x faster than a straightforward per-particle implementation (OpenCV draw
 each particle's limbs, a distance-transform edge score and ``calcHist`` block
 histograms with KL, one particle at a time), run here in the same process.
 
-Also times ``prepare`` (the per-frame work: Canny, line segments, colour features) per
-frame, with each Canny implementation. Prints one JSON object. Timings are best-of-N
-wall-clock times; on a shared machine they are noisy (the JSON records the load average
-at the start and end). On an oversubscribed machine ``--threads 1`` is often faster:
-waiting OpenMP threads then lose whole scheduler slices.
+Two configurations are timed in the same run: ``old`` (the paper's terms: KL texture,
+unweighted edges, body-model widths) and ``new`` (the defaults: a background model per
+video, the foreground / background log-ratio texture, contrast-weighted edges, fitted
+widths), each with one model per video: ``initialize``, ``prepare`` (the per-frame work:
+Canny, line segments, colour features, for ``new`` also the background density, the
+log-ratio maps and the segment contrast), ``update`` (the models' running update after
+a frame) and ``log_likelihood_arms``; ``new_over_old_time`` gives the ratios and
+``frame_ms_P512_B1`` the whole per-frame likelihood cost (prepare + scoring + update)
+at P = 512. The per-particle baseline is the ``old`` terms. Prints one JSON object.
+Timings are best-of-N wall-clock times; on a shared machine they are noisy (the JSON
+records the load average at the start and end). On an oversubscribed machine
+``--threads 1`` is often faster: waiting OpenMP threads then lose whole scheduler slices.
 
 Usage::
 
@@ -24,8 +31,10 @@ import argparse
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -56,17 +65,13 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 
 
 def make_frames(body: ArmBody, cam: Camera, n: int) -> torch.Tensor:
-    try:
-        from torchballet.render import render_video
-    except ImportError:  # pragma: no cover - renderer not available
-        render_video = None
-    frames = []
-    for b in range(n):
-        pose = TRUE_POSE + 0.1 * b
-        if render_video is not None:
-            frames.append(render_video(pose[None], body, cam, height=H, width=W, seed=b)[0])
-        else:
-            frames.append(torch.rand(3, H, W))
+    """One rendered frame per video, each at a slightly different pose and seed."""
+    from torchballet.render import render_video
+
+    frames = [
+        render_video((TRUE_POSE + 0.1 * b)[None], body, cam, height=H, width=W, seed=b)[0]
+        for b in range(n)
+    ]
     return torch.stack(frames)
 
 
@@ -159,6 +164,79 @@ class Baseline:
         return edge - self.lik.config.texture_weight * kl
 
 
+CONFIGS = {
+    # the paper's terms: KL texture to the first frame, unweighted edges, body-model widths
+    "old": ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False),
+    # the defaults: background model, log-ratio texture, contrast-weighted edges, fitted widths
+    "new": ImageLikelihoodConfig(),
+}
+
+
+def time_config(
+    name: str, config: ImageLikelihoodConfig, body: ArmBody, cam: Camera, frames: torch.Tensor,
+    p_grid: list[int], b_grid: list[int], repeats: int,
+) -> tuple[dict[str, object], ImageLikelihood, dict[int, Observation]]:
+    """Time initialize, prepare, update and log_likelihood of one configuration."""
+    nb_max = max(b_grid)
+    poses = TRUE_POSE + 0.1 * torch.arange(nb_max, dtype=torch.float32).reshape(-1, 1, 1)
+    lik = ImageLikelihood(body, cam, config)
+    out: dict[str, object] = {"config": {k: str(v) for k, v in config.__dict__.items()}}
+    out["initialize_ms_B=1"] = 1e3 * best_of(lambda: lik.initialize(frames[:1], poses[:1]),
+                                              repeats)
+    lik.initialize(frames, poses)
+    prepare: dict[str, float] = {}
+    observations: dict[int, Observation] = {}
+    update: dict[str, float] = {}
+    for nb in b_grid:
+        sub = lik if nb == nb_max else _first_videos(lik, frames, poses, nb)
+        conf = torch.full((nb, 2), 0.9)
+
+        def prep(nb: int = nb, sub: ImageLikelihood = sub) -> Observation:
+            return sub.prepare(frames[:nb])
+
+        def upd(nb: int = nb, sub: ImageLikelihood = sub, conf: torch.Tensor = conf) -> None:
+            sub.update(frames[:nb], poses[:nb], conf)
+
+        prepare[f"B={nb}"] = 1e3 * best_of(prep, repeats) / nb
+        observations[nb] = prep()
+        update[f"B={nb}"] = 1e3 * best_of(upd, repeats) / nb
+    out["prepare_ms_per_frame"] = prepare
+    out["update_ms_per_frame"] = update
+    out["segments_per_frame"] = observations[max(b_grid)].segments.mask.sum(-1).tolist()
+    rows = []
+    with torch.no_grad():
+        for nb in b_grid:
+            sub = lik if nb == nb_max else _first_videos(lik, frames, poses, nb)
+            for npart in p_grid:
+                ang = particles(nb, npart)
+
+                def run(ang: torch.Tensor = ang, nb: int = nb,
+                        sub: ImageLikelihood = sub) -> torch.Tensor:
+                    return sub.log_likelihood_arms(ang, observations[nb])
+
+                t = best_of(run, repeats)
+                rows.append({
+                    "B": nb, "P": npart, "seconds": t, "evals_per_s": nb * npart / t,
+                    "cpu_seconds": CPU_TIMES[-1], "evals_per_cpu_s": nb * npart / CPU_TIMES[-1],
+                })
+    out["log_likelihood"] = rows
+    for nb in b_grid:
+        sub_rows = [r for r in rows if r["B"] == nb]
+        ps = np.array([r["P"] for r in sub_rows], float)
+        ts = np.array([r["seconds"] for r in sub_rows], float)
+        slope, intercept = np.polyfit(ps, ts, 1)
+        out[f"linearity_B={nb}"] = {"seconds_per_particle": slope, "intercept_s": intercept}
+    print(f"timed {name}", file=sys.stderr, flush=True)
+    return out, lik, observations
+
+
+def _first_videos(lik: ImageLikelihood, frames: torch.Tensor, poses: torch.Tensor,
+                  nb: int) -> ImageLikelihood:
+    sub = ImageLikelihood(lik.body, lik.camera, lik.config)
+    sub.initialize(frames[:nb], poses[:nb])
+    return sub
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small grid, few repeats")
@@ -176,60 +254,47 @@ def main() -> None:
     body = ArmBody()
     cam = Camera.fit_to_image(body, H, W)
     frames = make_frames(body, cam, max(b_grid))
-    lik = ImageLikelihood(body, cam).fit_appearance(frames[0], TRUE_POSE)
-    out: dict[str, object] = {
-        "image": [H, W], "threads": args.threads, "repeats": repeats,
-        "config": ImageLikelihoodConfig().__dict__,
+    out: dict[str, object] = {"image": [H, W], "threads": args.threads, "repeats": repeats}
+    timed = {}
+    for name, config in CONFIGS.items():
+        result, lik, observations = time_config(name, config, body, cam, frames, p_grid,
+                                                b_grid, repeats)
+        out[name] = result
+        timed[name] = (lik, observations)
+
+    def rate(name: str, nb: int, npart: int) -> float:
+        rows = out[name]["log_likelihood"]  # type: ignore[index]
+        return next(r["evals_per_s"] for r in rows if r["B"] == nb and r["P"] == npart)
+
+    out["new_over_old_time"] = {
+        f"log_likelihood_B={nb}_P={p}": rate("old", nb, p) / rate("new", nb, p)
+        for nb in b_grid for p in p_grid
     }
-
-    prepare: dict[str, float] = {}
-    observations: dict[int, Observation] = {}
-    for nb in b_grid:
-        prepare[f"B={nb}"] = best_of(lambda nb=nb: lik.prepare(frames[:nb]), repeats)
-        observations[nb] = lik.prepare(frames[:nb])
-    out["prepare_s"] = prepare
-    out["prepare_ms_per_frame"] = {k: 1e3 * v / int(k[2:]) for k, v in prepare.items()}
-    # the per-frame work with each Canny implementation (the default is "opencv")
-    for detector in ("opencv", "kornia"):
-        other = ImageLikelihood(body, cam, ImageLikelihoodConfig(edge_detector=detector))
-        t_prep = best_of(lambda other=other: other.prepare(frames[:1]), repeats)
-        out[f"prepare_ms_per_frame_{detector}_B=1"] = 1e3 * t_prep
-    out["segments_per_frame"] = observations[max(b_grid)].segments.mask.sum(-1).tolist()
-
-    rows = []
-    with torch.no_grad():
-        for nb in b_grid:
-            for npart in p_grid:
-                ang = particles(nb, npart)
-                def run(ang: torch.Tensor = ang, nb: int = nb) -> torch.Tensor:
-                    return lik.log_likelihood(ang, observations[nb])
-
-                t = best_of(run, repeats)
-                rows.append({
-                    "B": nb, "P": npart, "seconds": t, "evals_per_s": nb * npart / t,
-                    "cpu_seconds": CPU_TIMES[-1], "evals_per_cpu_s": nb * npart / CPU_TIMES[-1],
-                })
-        # the edge term without pruning (all segments, all lines), for comparison
-        ang = particles(1, 512)
-        unpruned = ImageLikelihood(body, cam, ImageLikelihoodConfig(prune_sigmas=None))
-        unpruned.reference_ = lik.reference_
-        t_all = best_of(lambda: unpruned.log_likelihood(ang, observations[1]), repeats)
-    out["log_likelihood"] = rows
-    out["unpruned_P512_evals_per_s"] = 512 / t_all
-
-    for nb in b_grid:
-        sub = [r for r in rows if r["B"] == nb]
-        ps = np.array([r["P"] for r in sub], float)
-        ts = np.array([r["seconds"] for r in sub], float)
-        slope, intercept = np.polyfit(ps, ts, 1)
-        pred = slope * ps + intercept
-        r2 = 1 - ((ts - pred) ** 2).sum() / max(((ts - ts.mean()) ** 2).sum(), 1e-30)
-        out[f"linearity_B={nb}"] = {
-            "seconds_per_particle": slope, "intercept_s": intercept, "r2": r2,
-            "time_ratio_per_4x_P": [ts[i + 1] / ts[i] for i in range(len(ts) - 1)],
+    for key in ("prepare_ms_per_frame", "update_ms_per_frame"):
+        out["new_over_old_time"][key] = {  # type: ignore[index]
+            k: out["new"][key][k] / max(out["old"][key][k], 1e-9)  # type: ignore[index]
+            for k in out["new"][key]  # type: ignore[index]
         }
+    # one whole frame at P = 512, B = 1: prepare + scoring + update
+    frame_ms = {
+        name: out[name]["prepare_ms_per_frame"]["B=1"]  # type: ignore[index]
+        + 1e3 * 512 / rate(name, 1, 512)
+        + out[name]["update_ms_per_frame"]["B=1"]  # type: ignore[index]
+        for name in CONFIGS
+    }
+    out["frame_ms_P512_B1"] = frame_ms
+    out["new_over_old_frame_time_P512_B1"] = frame_ms["new"] / frame_ms["old"]
 
-    base = Baseline(lik, frames[0], TRUE_POSE)
+    # the edge term without pruning (all segments, all lines), for comparison
+    lik_old, obs_old = timed["old"]
+    with torch.no_grad():
+        ang = particles(1, 512)
+        unpruned = _first_videos(lik_old, frames, TRUE_POSE[None], 1).with_config(
+            replace(CONFIGS["old"], prune_sigmas=None))
+        t_all = best_of(lambda: unpruned.log_likelihood(ang, obs_old[1]), repeats)
+    out["old_unpruned_P512_evals_per_s"] = 512 / t_all
+
+    base = Baseline(_first_videos(lik_old, frames, TRUE_POSE[None], 1), frames[0], TRUE_POSE)
     ang = particles(1, n_baseline)[0]
     dist, colour = base.prepare(frames[0])
     # The projection is batched (torch) so the baseline's loop holds only the image work.
@@ -238,13 +303,12 @@ def main() -> None:
     base_rate = n_baseline / t_base
     out["baseline_evals_per_s"] = base_rate
     out["baseline_evals_per_cpu_s"] = n_baseline / CPU_TIMES[-1]
-    ours = next(r for r in rows if r["B"] == 1 and r["P"] == 512)["evals_per_s"]
-    out["speedup_P512_B1"] = ours / base_rate
+    out["speedup_P512_B1"] = {name: rate(name, 1, 512) / base_rate for name in CONFIGS}
     out["target"] = {"evals_per_s_P512": 51200, "speedup": 30}
     out["load_average_start_end"] = [load_start[0], os.getloadavg()[0]]
     out["note"] = "best-of-N wall-clock; shared machine, timings are noisy"
     print(json.dumps(out, indent=1))
-    assert math.isfinite(ours)
+    assert math.isfinite(rate("new", 1, 512))
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ the foreground probability of a later frame, side by side with the frames.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -55,9 +56,21 @@ CONFIGS: dict[str, ImageLikelihoodConfig] = {
     "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False),
     "new": _NEW,
     "new_kl_texture": replace(_NEW, texture_model="kl"),
+    "new_both_textures": replace(_NEW, texture_model="both"),
     "new_no_contrast": replace(_NEW, edge_contrast=False),
     "new_no_widths": replace(_NEW, fit_widths=False),
 }
+
+
+@functools.lru_cache(maxsize=4)
+def _clip(world: str, yaw_deg: float, seed: int, n_frames: int, height: int,
+          width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Poses ``(T, 2, 4)`` of a synthetic ballet clip and its frames in a world (cached)."""
+    body = ArmBody()
+    camera = Camera.fit_to_image(body, height, width, yaw=math.radians(yaw_deg))
+    poses = synthetic_ballet_clip(n_frames, seed=seed, noise_std=0.0).angles[:n_frames].float()
+    w = TUNING_VARIANTS.get(world, world)
+    return poses, render_world(w, poses, body, camera, height=height, width=width, seed=seed)
 
 
 def tracking_condition(
@@ -77,9 +90,7 @@ def tracking_condition(
     """Score perturbations on every ``every``-th frame of a contiguous, updated clip."""
     body = ArmBody()
     camera = Camera.fit_to_image(body, height, width, yaw=math.radians(cond.yaw_deg))
-    poses = synthetic_ballet_clip(n_frames, seed=seed, noise_std=0.0).angles[:n_frames].float()
-    world = TUNING_VARIANTS.get(cond.world, cond.world)
-    frames = render_world(world, poses, body, camera, height=height, width=width, seed=seed)
+    poses, frames = _clip(cond.world, cond.yaw_deg, seed, n_frames, height, width)
     g = torch.Generator().manual_seed(1000 + seed)
     estimate = poses + math.radians(noise_deg) * torch.randn(poses.shape, generator=g)
     lik = ImageLikelihood(body, camera, config)
@@ -240,10 +251,10 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     overrides = _parse_overrides(args.set)
     rows = []
-    for name in args.configs.split(","):
-        config = CONFIGS[name] if name == "old" else replace(CONFIGS[name], **overrides)
-        for world in args.worlds.split(","):
-            for yaw in (float(y) for y in args.yaws.split(",")):
+    for world in args.worlds.split(","):
+        for yaw in (float(y) for y in args.yaws.split(",")):
+            for name in args.configs.split(","):
+                config = CONFIGS[name] if name == "old" else replace(CONFIGS[name], **overrides)
                 results = []
                 for seed in (int(s) for s in args.seeds.split(",")):
                     cond = peak.Condition(world, yaw)

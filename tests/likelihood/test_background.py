@@ -1,3 +1,5 @@
+import math
+
 import pytest
 import torch
 
@@ -10,11 +12,11 @@ from torchballet.likelihood.background import (
     feature_noise_var,
     fit_background,
     inpaint,
-    limb_distance,
+    limb_masks,
     local_variance,
     noise_std,
     select_videos,
-    torso_distance,
+    torso_mask,
     update_background,
 )
 from torchballet.likelihood.texture import colour_features
@@ -37,69 +39,83 @@ def scene(seed: int, noise: float = 0.02) -> torch.Tensor:
     return (img + noise * torch.randn(3, H, W, generator=g)).clamp(0, 1)[None]
 
 
+def away_from(pose: torch.Tensor, margin: float = 2.0) -> torch.Tensor:
+    """Pixels farther than ``margin`` from the arms at ``pose (A, J)``, ``(1, 1, H, W)``."""
+    near = limb_masks(pose[None], BODY, CAM, H, W, grow=margin).any(1, keepdim=True)
+    return (~near).float()
+
+
 def fitted(seed: int = 0) -> tuple[BackgroundModel, torch.Tensor]:
     frame = scene(seed)
     feats = colour_features(frame)
-    dist = limb_distance(POSE[None], BODY, CAM, H, W)
-    model = fit_background(feats, dist, noise_std(frame), margin=2.0, bins=8, std_floor=0.02)
-    return model, dist
+    seen = away_from(POSE)
+    model = fit_background(feats, seen, noise_std(frame), bins=8, std_floor=0.02)
+    return model, seen
 
 
 def test_smoke():
-    model, dist = fitted()
-    assert dist.shape == (1, 6, H, W)
+    model, seen = fitted()
+    assert limb_masks(POSE[None], BODY, CAM, H, W).shape == (1, 6, H, W)
     assert model.mean.shape == model.var.shape == (1, 3, H, W)
     assert model.known.shape == (1, 1, H, W) and model.histogram.shape == (1, 512)
     assert model.noise.shape == (1,)
     feats = colour_features(scene(1))
     logp = background_log_density(model, feats, global_weight=0.1, uniform=0.05)
     assert logp.shape == (1, 1, H, W) and bool(torch.isfinite(logp).all())
-    updated = update_background(model, feats, dist, torch.ones(1), rate=0.1, margin=2.0,
-                                std_floor=0.02)
+    updated = update_background(model, feats, seen, torch.ones(1), rate=0.1, std_floor=0.02)
     assert updated.mean.shape == model.mean.shape
-    assert torso_distance(BODY, CAM, H, W).shape == (1, 1, H, W)
+    assert torso_mask(BODY, CAM, H, W).shape == (1, 1, H, W)
     assert select_videos(model, 3).mean.shape == (3, 3, H, W)
 
 
 def test_exception():
-    model, dist = fitted()
+    model, seen = fitted()
     feats = colour_features(scene(1))
     with pytest.raises(ShapeError):
-        limb_distance(POSE, BODY, CAM, H, W)  # no batch axis
+        limb_masks(POSE, BODY, CAM, H, W)  # no batch axis
     with pytest.raises(ShapeError):
-        limb_distance(POSE[None], BODY, CAM, H, W, radius_scale=torch.ones(1, 3))
+        limb_masks(POSE[None], BODY, CAM, H, W, radius_scale=torch.ones(1, 3))
     with pytest.raises(ConfigError):
-        fit_background(feats, dist, torch.ones(1), margin=2.0, bins=8, std_floor=0.0)
+        fit_background(feats, seen, torch.ones(1), bins=8, std_floor=0.0)
     with pytest.raises(ConfigError):
-        fit_background(feats, dist, torch.ones(1), margin=2.0, bins=8, std_floor=0.02,
-                       inpaint_weight=1.0)
+        fit_background(feats, seen, torch.ones(1), bins=8, std_floor=0.02, inpaint_weight=1.0)
     with pytest.raises(ShapeError):
-        update_background(model, feats, dist, torch.ones(2), rate=0.1, margin=2.0,
-                          std_floor=0.02)
+        fit_background(feats, seen[:, :, :5], torch.ones(1), bins=8, std_floor=0.02)
+    with pytest.raises(ShapeError):
+        update_background(model, feats, seen, torch.ones(2), rate=0.1, std_floor=0.02)
     with pytest.raises(ShapeError, match="B=2"):
         select_videos(BackgroundModel(*(t.expand(2, *t.shape[1:]) for t in model)), 3)
 
 
-def test_limb_distance_marks_the_projected_arms():
-    dist = limb_distance(POSE[None], BODY, CAM, H, W)
-    kp = keypoints_2d(POSE, BODY, CAM)  # (A, 3, 2): shoulder, elbow, wrist
+def test_limb_masks_mark_the_projected_arms():
+    cam = Camera.fit_to_image(BODY, 240, 320)
+    masks = limb_masks(POSE[None], BODY, cam, 240, 320)
+    kp = keypoints_2d(POSE, BODY, cam)  # (A, 3, 2): shoulder, elbow, wrist
     mid = 0.5 * (kp[0, 0] + kp[0, 1])  # middle of the right upper arm
     u, v = int(mid[0].round()), int(mid[1].round())
-    assert float(dist[0, 0, v, u]) < 0  # inside the right upper arm
-    assert float(dist[0, 2, v, u]) > 0  # outside the left one
-    # the corner of the image is far from every part
-    assert float(dist[0, :, 0, 0].amin()) > 5
-    # wider radii widen the silhouette
-    wide = limb_distance(POSE[None], BODY, CAM, H, W, radius_scale=torch.full((1, 4), 2.0))
-    assert int((wide[0, :4] < 0).sum()) > int((dist[0, :4] < 0).sum())
+    assert bool(masks[0, 0, v, u]) and not bool(masks[0, 2, v, u])
+    assert not bool(masks[0, :, 0, 0].any())  # the image corner is in no part
+    # the mask's area is the capsule's: a trapezoid plus two half discs
+    r0 = BODY.upper_arm_radius * cam.scale
+    r1 = BODY.upper_arm_radius_end * cam.scale
+    length = float((kp[0, 1] - kp[0, 0]).norm())
+    area = length * (r0 + r1) + 0.5 * math.pi * (r0**2 + r1**2)
+    assert abs(float(masks[0, 0].sum()) / area - 1.0) < 0.1
+    # growing widens, a negative growth shrinks, a wider scale widens
+    grown = limb_masks(POSE[None], BODY, cam, 240, 320, grow=3.0)
+    shrunk = limb_masks(POSE[None], BODY, cam, 240, 320, grow=-2.0)
+    wide = limb_masks(POSE[None], BODY, cam, 240, 320, radius_scale=torch.full((1, 4), 2.0))
+    assert bool((grown | ~masks).all()) and bool((masks | ~shrunk).all())
+    assert int(wide[0, :4].sum()) > int(masks[0, :4].sum())
 
 
-def test_torso_distance_is_negative_inside_the_box():
-    d = torso_distance(BODY, CAM, H, W)[0, 0]
+def test_torso_mask_covers_the_box():
+    m = torso_mask(BODY, CAM, H, W)[0, 0]
     centre = keypoints_2d(torch.zeros(2, 4), BODY, CAM)[:, 0].mean(0)  # between shoulders
     u = int(centre[0].round())
     v = int(centre[1].round()) + 5  # just below the neck base
-    assert float(d[v, u]) < 0 and float(d[0, 0]) > 0
+    assert bool(m[v, u]) and not bool(m[0, 0])
+    assert int(torso_mask(BODY, CAM, H, W, grow=2.0).sum()) > int(m.sum())
 
 
 def test_background_explains_the_room_not_a_new_object(seed):
@@ -115,26 +131,23 @@ def test_background_explains_the_room_not_a_new_object(seed):
 
 
 def test_update_learns_far_pixels_and_spares_the_arms(seed):
-    model, dist = fitted(seed)
+    model, seen = fitted(seed)
     brighter = colour_features((scene(seed + 1) * 1.3).clamp(0, 1))
-    updated = update_background(model, brighter, dist, torch.ones(1), rate=0.2, margin=2.0,
-                                std_floor=0.02)
-    near = dist.amin(1, keepdim=True) <= 2.0
+    updated = update_background(model, brighter, seen, torch.ones(1), rate=0.2, std_floor=0.02)
+    near = seen < 0.5
     far = ~near & (model.known > 0.5)
     step = (updated.mean - model.mean).abs().sum(1, keepdim=True)
     assert float(step[near].max()) == 0.0
     expected = 0.2 * (brighter - model.mean).abs().sum(1, keepdim=True)
     torch.testing.assert_close(step[far], expected[far], atol=1e-5, rtol=1e-4)
     # zero confidence: nothing moves
-    frozen = update_background(model, brighter, dist, torch.zeros(1), rate=0.2, margin=2.0,
-                               std_floor=0.02)
+    frozen = update_background(model, brighter, seen, torch.zeros(1), rate=0.2, std_floor=0.02)
     torch.testing.assert_close(frozen.mean, model.mean)
     # pixels first hidden by the arms are learned when the arms are elsewhere
-    away = limb_distance(POSE[None] + 1.0, BODY, CAM, H, W)
-    seen = update_background(model, brighter, away, torch.ones(1), rate=0.2, margin=2.0,
-                             std_floor=0.02)
-    newly = (model.known < 0.5) & (away.amin(1, keepdim=True) > 2.0)
-    assert bool(newly.any()) and bool((seen.known[newly] == 1.0).all())
+    away = away_from(POSE + 1.0)
+    later = update_background(model, brighter, away, torch.ones(1), rate=0.2, std_floor=0.02)
+    newly = (model.known < 0.5) & (away > 0.5)
+    assert bool(newly.any()) and bool((later.known[newly] == 1.0).all())
 
 
 def test_brightness_gain_finds_a_global_scale(seed):

@@ -7,7 +7,7 @@ from torchballet.errors import ConfigError, ShapeError
 from torchballet.likelihood.background import (
     background_log_density,
     fit_background,
-    limb_distance,
+    limb_masks,
     noise_std,
 )
 from torchballet.likelihood.foreground import (
@@ -33,7 +33,7 @@ def frame_with_arms(pose: torch.Tensor, seed: int) -> torch.Tensor:
     g = torch.Generator().manual_seed(seed)
     img = torch.empty(3, H, W)
     img[0], img[1], img[2] = 0.3, 0.4, torch.linspace(0.5, 0.7, W)
-    inside = limb_distance(pose[None], BODY, CAM, H, W)[0, :4].amin(0) < 0
+    inside = limb_masks(pose[None], BODY, CAM, H, W)[0, :4].any(0)
     img[:, inside] = ARM_RGB[:, None]
     return (img + 0.02 * torch.randn(3, H, W, generator=g)).clamp(0, 1)[None]
 
@@ -41,11 +41,12 @@ def frame_with_arms(pose: torch.Tensor, seed: int) -> torch.Tensor:
 def models(seed: int = 0):
     frame = frame_with_arms(POSE, seed)
     feats = colour_features(frame)
-    dist = limb_distance(POSE[None], BODY, CAM, H, W)
-    bg = fit_background(feats, dist, noise_std(frame), margin=2.0, bins=8, std_floor=0.02,
+    seen = (~limb_masks(POSE[None], BODY, CAM, H, W, grow=2.0).any(1, keepdim=True)).float()
+    inside = limb_masks(POSE[None], BODY, CAM, H, W, grow=-1.0)
+    bg = fit_background(feats, seen, noise_std(frame), bins=8, std_floor=0.02,
                         inpaint_weight=0.5)
-    fg = fit_foreground(feats, dist, bins=8, inset=1.0)
-    return bg, fg, dist
+    fg = fit_foreground(feats, inside, bins=8)
+    return bg, fg, inside
 
 
 def test_smoke():
@@ -67,10 +68,9 @@ def test_exception():
     bg, fg, dist = models()
     feats = colour_features(frame_with_arms(POSE, 1))
     with pytest.raises(ShapeError):
-        fit_foreground(feats, dist[:, :3], bins=8, inset=1.0)
+        fit_foreground(feats, dist[:, :3], bins=8)
     with pytest.raises(ShapeError):
-        update_foreground(fg, feats, dist, torch.ones(1, 3), rate=0.1, min_confidence=0.5,
-                          inset=1.0)
+        update_foreground(fg, feats, dist, torch.ones(1, 3), rate=0.1, min_confidence=0.5)
     with pytest.raises(ConfigError):
         log_ratio_maps(fg, feats, torch.zeros(1, 1, H, W), uniform=0.0)
     with pytest.raises(ConfigError):
@@ -91,8 +91,8 @@ def test_the_arms_stand_out_wherever_they_move(seed):
     feats = colour_features(frame_with_arms(moved, seed + 10))
     log_bg = background_log_density(bg, feats, global_weight=0.1, uniform=0.05)
     prob = foreground_probability(fg, feats, log_bg, uniform=0.2)[0, 0]
-    inside = limb_distance(moved[None], BODY, CAM, H, W)[0, :4].amin(0) < -1.0
-    outside = limb_distance(moved[None], BODY, CAM, H, W)[0, :6].amin(0) > 3.0
+    inside = limb_masks(moved[None], BODY, CAM, H, W, grow=-1.0)[0, :4].any(0)
+    outside = ~limb_masks(moved[None], BODY, CAM, H, W, grow=3.0)[0].any(0)
     assert float(prob[inside].mean()) > 0.9
     assert float(prob[outside].mean()) < 0.1
     # the texture term prefers the pose the arms are at
@@ -125,7 +125,7 @@ def test_update_needs_confidence(seed):
     bg, fg, dist = models(seed)
     red = colour_features(torch.tensor([0.9, 0.1, 0.1]).reshape(1, 3, 1, 1).expand(1, 3, H, W))
     conf = torch.tensor([[0.9, 0.2]])  # right arm trusted, left not
-    new = update_foreground(fg, red, dist, conf, rate=0.5, min_confidence=0.5, inset=1.0)
+    new = update_foreground(fg, red, dist, conf, rate=0.5, min_confidence=0.5)
     change = (new.histogram - fg.histogram).abs().sum(-1)[0]  # (4,)
     assert float(change[:2].min()) > 0.1  # right upper arm and forearm learned
     assert float(change[2:].max()) == 0.0  # left arm untouched

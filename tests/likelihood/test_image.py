@@ -178,6 +178,15 @@ def test_batching_equivalence(fitted, two_videos, seed):
                     torch.testing.assert_close(batched[b, p], one[0, 0], atol=1e-4, rtol=1e-5)
 
 
+def test_both_textures_add_up(fitted):
+    lik, frame = fitted
+    obs = lik.prepare(frame[None])
+    angles = POSE + 0.1 * torch.randn(1, 6, 2, 4, generator=torch.Generator().manual_seed(2))
+    parts = [lik.with_config(ImageLikelihoodConfig(texture_model=m)).terms(angles, obs).texture
+             for m in ("ratio", "kl", "both")]
+    torch.testing.assert_close(parts[0] + parts[1], parts[2])
+
+
 @pytest.mark.parametrize("texture_model", ["ratio", "kl"])
 def test_gradcheck(fitted, texture_model):
     lik, frame = fitted

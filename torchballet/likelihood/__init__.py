@@ -1,4 +1,4 @@
-"""Likelihoods: image edges, texture, distortion factor, and joint-angle observations."""
+"""Likelihoods: image edges, texture, background, distortion factor, joint-angle observations."""
 
 from torchballet.likelihood.angles import (
     AngleLikelihood,
@@ -8,13 +8,36 @@ from torchballet.likelihood.angles import (
     euler_alias,
     wrap_angle,
 )
+from torchballet.likelihood.background import (
+    BackgroundModel,
+    background_log_density,
+    fit_background,
+    limb_masks,
+    torso_mask,
+    update_background,
+)
 from torchballet.likelihood.distortion import apply_distortion, distortion_factor
-from torchballet.likelihood.edges import SegmentSet, canny_edges, detect_segments
+from torchballet.likelihood.edges import (
+    SegmentSet,
+    canny_edges,
+    contrast_weights,
+    detect_segments,
+)
+from torchballet.likelihood.foreground import (
+    AppearanceModel,
+    fit_foreground,
+    foreground_probability,
+    log_ratio_maps,
+    ratio_texture_log_likelihood,
+    update_foreground,
+)
 from torchballet.likelihood.image import (
+    TEXTURE_MODELS,
     ImageLikelihood,
     ImageLikelihoodConfig,
     LikelihoodTerms,
     Observation,
+    scale_widths,
 )
 from torchballet.likelihood.springs import (
     SpringForce,
@@ -41,8 +64,23 @@ __all__ = [
     "ImageLikelihoodConfig",
     "LikelihoodTerms",
     "Observation",
+    "TEXTURE_MODELS",
+    "scale_widths",
+    "BackgroundModel",
+    "fit_background",
+    "update_background",
+    "background_log_density",
+    "limb_masks",
+    "torso_mask",
+    "AppearanceModel",
+    "fit_foreground",
+    "update_foreground",
+    "log_ratio_maps",
+    "foreground_probability",
+    "ratio_texture_log_likelihood",
     "SegmentSet",
     "canny_edges",
+    "contrast_weights",
     "detect_segments",
     "SpringForce",
     "spring_force",

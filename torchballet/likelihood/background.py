@@ -16,8 +16,8 @@ histogram with a uniform floor. A global brightness gain (the median over known
 pixels of observed / learned intensity) absorbs lighting drift before the Gaussian
 is evaluated.
 
-Functional core: :func:`limb_distance` (the signed pixel distance to the projected
-arms: the silhouette), :func:`fit_background`, :func:`update_background` (a running
+Functional core: :func:`limb_masks` (the projected arms' silhouette, grown or shrunk
+by a margin) and :func:`torso_mask`, :func:`fit_background`, :func:`update_background` (a running
 average over the pixels far from the estimate's silhouette) and
 :func:`background_log_density`. :class:`~torchballet.likelihood.image.ImageLikelihood`
 holds one :class:`BackgroundModel` per video.
@@ -42,8 +42,8 @@ from torchballet.likelihood.texture import colour_histogram, histogram_density
 
 __all__ = [
     "BackgroundModel",
-    "limb_distance",
-    "torso_distance",
+    "limb_masks",
+    "torso_mask",
     "local_variance",
     "noise_std",
     "feature_noise_var",
@@ -55,7 +55,7 @@ __all__ = [
     "select_videos",
 ]
 
-#: parts of :func:`limb_distance`: the four limbs (projection order), then the two hands.
+#: parts of :func:`limb_masks`: the four limbs (projection order), then the two hands.
 N_PARTS = 6
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -131,19 +131,23 @@ def _part_geometry(
     return a, b, radii
 
 
-def limb_distance(
+def limb_masks(
     pose: torch.Tensor,
     body: ArmBody,
     camera: Camera,
     height: int,
     width: int,
+    *,
+    grow: float = 0.0,
     radius_scale: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Signed pixel distance to each projected limb and hand (negative inside).
+    """Pixels inside each projected limb and hand, grown (or shrunk) by ``grow`` pixels.
 
     Each part is a tapered capsule around its projected axis with the body model's
-    radii (the hands: a capsule from the wrist along the forearm, ``hand_length`` long).
-    The arms' silhouette is ``distance.amin(1) <= 0``.
+    radii (the hands: a capsule from the wrist along the forearm, ``hand_length`` long),
+    drawn with OpenCV at 1/16 pixel precision (a convex polygon and two discs per part):
+    the silhouette of the arms. Negative ``grow`` keeps the pixels deeper inside than
+    ``-grow``; a part thinner than that is empty.
 
     Args:
         pose: radians with shape :math:`(B, A=2, J=4)`.
@@ -151,45 +155,57 @@ def limb_distance(
         camera: the camera.
         height: image height ``H``.
         width: image width ``W``.
+        grow: pixels added to every radius (negative: removed).
         radius_scale: factors on the four limbs' radii per video, :math:`(B, 4)`
             (e.g. fitted to the video's limb widths); ``None`` keeps the body's.
 
     Returns:
-        distances in pixels with shape :math:`(B, 6, H, W)`: right upper arm, right
-        forearm, left upper arm, left forearm, right hand, left hand.
+        boolean masks with shape :math:`(B, 6, H, W)`: right upper arm, right forearm,
+        left upper arm, left forearm, right hand, left hand.
 
     Example:
         >>> cam = Camera.fit_to_image(ArmBody(), 48, 64)
-        >>> limb_distance(torch.zeros(1, 2, 4), ArmBody(), cam, 48, 64).shape
+        >>> limb_masks(torch.zeros(1, 2, 4), ArmBody(), cam, 48, 64).shape
         torch.Size([1, 6, 48, 64])
     """
     check_shape(pose, (None, 2, 4), "pose")
-    pose = pose.detach().to(torch.float32)
-    a, b, radii = _part_geometry(pose, body, camera)  # (B, 6, 2), (B, 6, 2), (6, 2)
-    ys = torch.arange(height, dtype=torch.float32, device=pose.device)
-    xs = torch.arange(width, dtype=torch.float32, device=pose.device)
-    px = xs.reshape(1, 1, 1, width)
-    py = ys.reshape(1, 1, height, 1)
-    ab = b - a
-    len2 = (ab * ab).sum(-1).clamp(min=1e-6)[..., None, None]  # (B, 6, 1, 1)
-    rx = px - a[..., 0, None, None]
-    ry = py - a[..., 1, None, None]
-    t = ((rx * ab[..., 0, None, None] + ry * ab[..., 1, None, None]) / len2).clamp_(0.0, 1.0)
-    dx = rx - t * ab[..., 0, None, None]
-    dy = ry - t * ab[..., 1, None, None]
-    r0 = radii[:, 0].reshape(1, N_PARTS, 1, 1)
-    r1 = radii[:, 1].reshape(1, N_PARTS, 1, 1)
+    nb = pose.shape[0]
+    with torch.no_grad():
+        a, b, radii = _part_geometry(pose.detach().to(torch.float32).cpu(), body, camera)
+    r = radii.unsqueeze(0).expand(nb, N_PARTS, 2).clone()  # (B, 6, 2) start/end
     if radius_scale is not None:
-        check_shape(radius_scale, (pose.shape[0], 4), "radius_scale")
-        # the hands keep their size; the limbs' radii scale
-        ones = torch.ones(pose.shape[0], 2, dtype=torch.float32, device=pose.device)
-        k = torch.cat([radius_scale.to(torch.float32), ones], 1).reshape(-1, N_PARTS, 1, 1)
-        r0, r1 = r0 * k, r1 * k
-    return torch.sqrt(dx * dx + dy * dy) - (r0 + (r1 - r0) * t)
+        check_shape(radius_scale, (nb, 4), "radius_scale")
+        r[:, :4] *= radius_scale.detach().to(torch.float32).cpu().unsqueeze(-1)
+    r = r + grow
+    d = b - a
+    length = torch.sqrt((d * d).sum(-1, keepdim=True)).clamp(min=1e-6)
+    normal = torch.stack([-d[..., 1], d[..., 0]], dim=-1) / length  # (B, 6, 2)
+    # polygon a+r0 n, b+r1 n, b-r1 n, a-r0 n; in 1/16 pixels for cv2's shift=4
+    poly = torch.stack([a + r[..., :1] * normal, b + r[..., 1:] * normal,
+                        b - r[..., 1:] * normal, a - r[..., :1] * normal], dim=2)
+    poly16 = (poly * 16.0).round().to(torch.int64).numpy()
+    ends16 = (torch.stack([a, b], dim=2) * 16.0).round().to(torch.int64).numpy()
+    rad16 = (r * 16.0).round().to(torch.int64).numpy()
+    out = np.zeros((nb, N_PARTS, height, width), np.uint8)
+    for v in range(nb):  # a handful of parts per video
+        for k in range(N_PARTS):
+            if rad16[v, k].max() <= 0:
+                continue
+            canvas = out[v, k]
+            cv2.fillConvexPoly(canvas, poly16[v, k].reshape(4, 1, 2).astype(np.int32), 1,
+                               lineType=cv2.LINE_8, shift=4)
+            for e in range(2):
+                if rad16[v, k, e] > 0:
+                    centre = (int(ends16[v, k, e, 0]), int(ends16[v, k, e, 1]))
+                    cv2.circle(canvas, centre, int(rad16[v, k, e]), 1, thickness=-1,
+                               lineType=cv2.LINE_8, shift=4)
+    return torch.from_numpy(out.astype(bool)).to(pose.device)
 
 
-def torso_distance(body: ArmBody, camera: Camera, height: int, width: int) -> torch.Tensor:
-    """Signed pixel distance to the body model's torso box (negative inside).
+def torso_mask(
+    body: ArmBody, camera: Camera, height: int, width: int, grow: float = 0.0
+) -> torch.Tensor:
+    """Pixels inside the body model's torso box grown by ``grow`` pixels.
 
     The torso does not move but wears the arms' clothing: a background that learned it
     would explain an arm in front of it as well as the torso itself.
@@ -199,26 +215,23 @@ def torso_distance(body: ArmBody, camera: Camera, height: int, width: int) -> to
         camera: the camera.
         height: image height ``H``.
         width: image width ``W``.
+        grow: pixels added on every side.
 
     Returns:
-        distances in pixels with shape :math:`(1, 1, H, W)` (the largest signed distance
-        to the box's four edge lines: exact inside, a lower bound outside).
+        a boolean mask with shape :math:`(1, 1, H, W)`.
+
+    Example:
+        >>> cam = Camera.fit_to_image(ArmBody(), 48, 64)
+        >>> torso_mask(ArmBody(), cam, 48, 64).shape
+        torch.Size([1, 1, 48, 64])
     """
-    lines = torso_lines(body, camera)  # (4, 2, 2) (line, end, uv)
-    a, b = lines[:, 0], lines[:, 1]
-    centre = a.mean(0)
-    d = b - a
-    normal = torch.stack([d[:, 1], -d[:, 0]], dim=-1)
-    normal = normal / torch.sqrt((normal * normal).sum(-1, keepdim=True) + 1e-9)
-    # outward normals: away from the box's centre
-    flip = ((centre - a) * normal).sum(-1, keepdim=True) > 0
-    normal = torch.where(flip, -normal, normal)
-    ys = torch.arange(height, dtype=torch.float32).reshape(1, height, 1)
-    xs = torch.arange(width, dtype=torch.float32).reshape(1, 1, width)
-    signed = (xs - a[:, 0, None, None]) * normal[:, 0, None, None] + (
-        ys - a[:, 1, None, None]
-    ) * normal[:, 1, None, None]
-    return signed.amax(0)[None, None]
+    corners = torso_lines(body, camera)[:, 0]  # (4, 2): the box's corners
+    lo = corners.amin(0) - grow
+    hi = corners.amax(0) + grow
+    ys = torch.arange(height, dtype=torch.float32).reshape(height, 1)
+    xs = torch.arange(width, dtype=torch.float32).reshape(1, width)
+    inside = (xs >= lo[0]) & (xs <= hi[0]) & (ys >= lo[1]) & (ys <= hi[1])
+    return inside[None, None]
 
 
 def noise_std(frames: torch.Tensor) -> torch.Tensor:
@@ -282,11 +295,15 @@ def local_variance(features: torch.Tensor, window: int) -> torch.Tensor:
     """
     if window <= 1:
         return torch.zeros_like(features)
-    pad = window // 2
-    padded = F.pad(features, (pad, pad, pad, pad), mode="replicate")
-    m1 = F.avg_pool2d(padded, window, stride=1)
-    m2 = F.avg_pool2d(padded * padded, window, stride=1)
-    return (m2 - m1 * m1).clamp_(min=0.0)
+    # OpenCV's box filter: an order of magnitude faster than a stride-1 pooling
+    x = features.detach().to(torch.float32).permute(0, 2, 3, 1).contiguous().cpu().numpy()
+    out = np.empty_like(x)
+    for b, img in enumerate(x):  # one call per video
+        m1 = cv2.blur(img, (window, window), borderType=cv2.BORDER_REPLICATE)
+        m2 = cv2.blur(img * img, (window, window), borderType=cv2.BORDER_REPLICATE)
+        out[b] = (m2 - m1 * m1).reshape(img.shape)
+    var = torch.from_numpy(out).to(features.device).permute(0, 3, 1, 2)
+    return var.clamp_(min=0.0).contiguous()
 
 
 def inpaint(features: torch.Tensor, unknown: torch.Tensor, radius: float = 5.0) -> torch.Tensor:
@@ -315,17 +332,11 @@ def inpaint(features: torch.Tensor, unknown: torch.Tensor, radius: float = 5.0) 
     return torch.where(keep, features.detach().to(torch.float32), filled)
 
 
-def _background_weight(distance: torch.Tensor, margin: torch.Tensor | float) -> torch.Tensor:
-    """1 where a pixel is farther than ``margin`` pixels from every part, ``(B, 1, H, W)``."""
-    return (distance.amin(1, keepdim=True) > margin).to(torch.float32)
-
-
 def fit_background(
     features: torch.Tensor,
-    distance: torch.Tensor,
+    seen: torch.Tensor,
     noise: torch.Tensor,
     *,
-    margin: float,
     bins: int,
     std_floor: float,
     window: int = 5,
@@ -343,11 +354,10 @@ def fit_background(
 
     Args:
         features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
-        distance: distances to the body's moving (and optionally clothed) parts at the
-            frame's pose, :math:`(B, N, H, W)` (:func:`limb_distance`, maybe with
-            :func:`torso_distance`).
+        seen: pixels that show the background, :math:`(B, 1, H, W)` in ``{0, 1}`` (away
+            from the arms' silhouette at the frame's pose grown by a margin,
+            :func:`limb_masks`, and maybe from the torso, :func:`torso_mask`).
         noise: RGB noise standard deviation per video, :math:`(B,)` (:func:`noise_std`).
-        margin: pixels nearer than this to the arms' silhouette stay unknown.
         bins: bins per channel of the global histogram.
         std_floor: least standard deviation of a pixel's Gaussian, per channel.
         window: neighbourhood of the initial variance (:func:`local_variance`).
@@ -359,14 +369,14 @@ def fit_background(
         the :class:`BackgroundModel` of the ``B`` videos.
     """
     check_shape(features, (None, None, None, None), "features")
-    check_shape(distance, (features.shape[0], None, *features.shape[2:]), "distance")
+    check_shape(seen, (features.shape[0], 1, *features.shape[2:]), "seen")
     check_shape(noise, (features.shape[0],), "noise")
     if not std_floor > 0:
         raise ConfigError(f"background std_floor must be > 0, got {std_floor}")
     if not 0.0 <= inpaint_weight < 1.0:
         raise ConfigError(f"inpaint_weight must be in [0, 1), got {inpaint_weight}")
     feats = features.detach().to(torch.float32)
-    seen = _background_weight(distance, margin)
+    seen = seen.detach().to(torch.float32)
     hist = colour_histogram(feats, seen, bins)[:, 0]
     mean = feats.clone()
     # a pixel's next value differs from this one by two draws of the noise
@@ -387,17 +397,16 @@ def fit_background(
 def update_background(
     model: BackgroundModel,
     features: torch.Tensor,
-    distance: torch.Tensor,
+    away: torch.Tensor,
     confidence: torch.Tensor,
     *,
     rate: float,
-    margin: float,
     std_floor: float,
     window: int = 5,
 ) -> BackgroundModel:
     """One running-average step over the pixels far from the estimate's silhouette.
 
-    A pixel farther than ``margin`` from the arms is blended into its Gaussian at
+    A pixel in ``away`` (far from the arms) is blended into its Gaussian at
     ``rate * confidence`` (an unknown pixel takes the new value outright, scaled by the
     confidence alone); the global histogram moves at the same rate. Pixels near the
     estimate are left as they are, so a moving arm is not learned as background.
@@ -405,11 +414,10 @@ def update_background(
     Args:
         model: the current model of ``B`` videos.
         features: the frame's colour features, :math:`(B, C, H, W)`.
-        distance: distances to the body's parts at the frame's estimate,
-            :math:`(B, N, H, W)` (as in :func:`fit_background`).
+        away: pixels far from the estimate's silhouette, :math:`(B, 1, H, W)` in
+            ``{0, 1}`` (as ``seen`` in :func:`fit_background`).
         confidence: trust in the estimate per video in ``[0, 1]``, :math:`(B,)`.
         rate: update rate per frame in ``[0, 1]``.
-        margin: pixels.
         std_floor: least standard deviation per channel.
         window: neighbourhood of the variance of newly seen pixels.
 
@@ -418,11 +426,11 @@ def update_background(
     """
     nb = model.batch_size
     check_shape(features, (nb, model.mean.shape[1], *model.mean.shape[2:]), "features")
-    check_shape(distance, (nb, None, *model.mean.shape[2:]), "distance")
+    check_shape(away, (nb, 1, *model.mean.shape[2:]), "away")
     check_shape(confidence, (nb,), "confidence")
     feats = features.detach().to(torch.float32)
     conf = confidence.detach().to(torch.float32).clamp(0.0, 1.0).reshape(nb, 1, 1, 1)
-    away = _background_weight(distance, margin)
+    away = away.detach().to(torch.float32)
     known = model.known
     w = away * conf * torch.maximum(torch.full_like(known, rate), 1.0 - known)  # (B, 1, H, W)
     resid2 = (feats - model.mean).square()
@@ -479,6 +487,7 @@ def background_log_density(
     global_weight: float,
     uniform: float,
     gain: torch.Tensor | None = None,
+    index: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """``log p_bg(x, pixel)`` of every pixel (the mixture of the module docstring).
 
@@ -488,6 +497,7 @@ def background_log_density(
         global_weight: ``g``, share of the global histogram where a pixel is known.
         uniform: share of the uniform density inside ``p_global``.
         gain: brightness gains :math:`(B,)` applied to the learned intensity, or ``None``.
+        index: the features' colour bins (``colour_bin_index``) if already computed.
 
     Returns:
         log densities with shape :math:`(B, 1, H, W)`.
@@ -509,7 +519,7 @@ def background_log_density(
         + var.log().sum(1, keepdim=True)
         + nc * _LOG_2PI
     )
-    dens = histogram_density(model.histogram[:, None], feats, _bins_of(model))
+    dens = histogram_density(model.histogram[:, None], feats, _bins_of(model), index)
     log_global = torch.log((1.0 - uniform) * dens + uniform)
     k = model.known * (1.0 - global_weight)
     return torch.logaddexp(

@@ -59,38 +59,37 @@ class AppearanceModel(NamedTuple):
         return int(self.histogram.shape[0])
 
 
-def _limb_weights(distance: torch.Tensor, inset: torch.Tensor | float) -> torch.Tensor:
-    """Pixels inside each limb by more than ``inset`` and nearest to it, ``(B, 4, H, W)``.
+def _limb_weights(inside: torch.Tensor) -> torch.Tensor:
+    """Pixels inside exactly one limb, ``(B, 4, H, W)`` float.
 
     A pixel inside two limbs (crossing arms) goes to neither: which one is in front
     is not known here.
     """
-    limbs = distance[:, :N_LIMBS]
-    inside = limbs < -inset
-    return (inside & (inside.sum(1, keepdim=True) == 1)).to(torch.float32)
+    limbs = inside[:, :N_LIMBS].bool()
+    return (limbs & (limbs.sum(1, keepdim=True) == 1)).to(torch.float32)
 
 
 def fit_foreground(
-    features: torch.Tensor, distance: torch.Tensor, *, bins: int, inset: float, min_pixels: int = 8
+    features: torch.Tensor, inside: torch.Tensor, *, bins: int, min_pixels: int = 8
 ) -> AppearanceModel:
     """Learn each limb's colour histogram from the pixels inside it.
 
     Args:
         features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
-        distance: :func:`~torchballet.likelihood.background.limb_distance` at the
-            frame's pose, :math:`(B, 6, H, W)`.
+        inside: the limbs' pixels at the frame's pose, :math:`(B, N >= 4, H, W)`
+            (:func:`~torchballet.likelihood.background.limb_masks`, best shrunk a
+            little so no background pixel counts).
         bins: bins per channel.
-        inset: only pixels deeper than this inside a limb count (pixels).
         min_pixels: a limb with fewer pixels (seen end-on, out of the image) takes the
             histogram of all the arms' pixels instead.
 
     Returns:
         the :class:`AppearanceModel`.
     """
-    check_shape(distance, (features.shape[0], None, *features.shape[2:]), "distance")
-    if distance.shape[1] < N_LIMBS:
-        raise ShapeError(f"distance needs the 4 limbs in dim 1, got {tuple(distance.shape)}")
-    weights = _limb_weights(distance, inset)
+    check_shape(inside, (features.shape[0], None, *features.shape[2:]), "inside")
+    if inside.shape[1] < N_LIMBS:
+        raise ShapeError(f"inside needs the 4 limbs in dim 1, got {tuple(inside.shape)}")
+    weights = _limb_weights(inside)
     limbs = colour_histogram(features, weights, bins)  # (B, 4, n)
     arms = colour_histogram(features, weights.sum(1, keepdim=True), bins)  # (B, 1, n)
     enough = (weights.flatten(2).sum(-1) >= min_pixels).unsqueeze(-1)
@@ -100,12 +99,11 @@ def fit_foreground(
 def update_foreground(
     model: AppearanceModel,
     features: torch.Tensor,
-    distance: torch.Tensor,
+    inside: torch.Tensor,
     confidence: torch.Tensor,
     *,
     rate: float,
     min_confidence: float,
-    inset: float,
     min_pixels: int = 8,
 ) -> AppearanceModel:
     """Blend in each limb's colours at the estimate where the estimate is trusted.
@@ -117,12 +115,11 @@ def update_foreground(
     Args:
         model: the current :class:`AppearanceModel` of ``B`` videos.
         features: colour features :math:`(B, C, H, W)`.
-        distance: :func:`~torchballet.likelihood.background.limb_distance` at the
-            estimate, :math:`(B, 6, H, W)`.
+        inside: the limbs' pixels at the estimate, :math:`(B, N >= 4, H, W)` (as in
+            :func:`fit_foreground`).
         confidence: per arm in ``[0, 1]``, :math:`(B, A=2)`.
         rate: update rate per frame in ``[0, 1]``.
         min_confidence: least confidence for an update.
-        inset: pixels, as in :func:`fit_foreground`.
         min_pixels: least visible pixels of a limb for an update.
 
     Returns:
@@ -131,7 +128,8 @@ def update_foreground(
     nb = model.batch_size
     check_shape(confidence, (nb, 2), "confidence")
     bins = _bins_of(model, features.shape[1])
-    weights = _limb_weights(distance, inset)
+    check_shape(inside, (nb, None, *features.shape[2:]), "inside")
+    weights = _limb_weights(inside)
     frame = colour_histogram(features, weights, bins)
     conf = confidence.detach().to(torch.float32).clamp(0.0, 1.0).repeat_interleave(2, dim=1)
     ok = (conf >= min_confidence) & (weights.flatten(2).sum(-1) >= min_pixels)
@@ -151,7 +149,7 @@ def _bins_of(model: AppearanceModel, n_channels: int) -> int:
 
 def log_ratio_maps(
     model: AppearanceModel, features: torch.Tensor, log_background: torch.Tensor, *,
-    uniform: float,
+    uniform: float, index: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """``log p_fg,l(x) - log p_bg(x, pixel)`` of every pixel for each limb.
 
@@ -161,19 +159,21 @@ def log_ratio_maps(
         log_background: :func:`~torchballet.likelihood.background.background_log_density`,
             :math:`(B, 1, H, W)`.
         uniform: share of the uniform density in each limb's model.
+        index: the features' colour bins (``colour_bin_index``) if already computed.
 
     Returns:
         log ratios with shape :math:`(B, 4, H, W)`.
     """
     if not 0.0 < uniform <= 1.0:
         raise ConfigError(f"foreground uniform share must be in (0, 1], got {uniform}")
-    dens = histogram_density(model.histogram, features, _bins_of(model, features.shape[1]))
+    dens = histogram_density(model.histogram, features, _bins_of(model, features.shape[1]),
+                             index)
     return torch.log((1.0 - uniform) * dens + uniform) - log_background
 
 
 def foreground_probability(
     model: AppearanceModel, features: torch.Tensor, log_background: torch.Tensor, *,
-    uniform: float, prior: float = 0.5,
+    uniform: float, prior: float = 0.5, index: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Posterior probability that each pixel shows an arm rather than the background.
 
@@ -185,6 +185,7 @@ def foreground_probability(
         log_background: :math:`(B, 1, H, W)` background log densities.
         uniform: share of the uniform density in the arms' model.
         prior: prior probability of the foreground.
+        index: the features' colour bins (``colour_bin_index``) if already computed.
 
     Returns:
         probabilities in ``[0, 1]`` with shape :math:`(B, 1, H, W)`.
@@ -192,7 +193,8 @@ def foreground_probability(
     if not 0.0 < prior < 1.0:
         raise ConfigError(f"foreground prior must be in (0, 1), got {prior}")
     arms = AppearanceModel(model.histogram.mean(1, keepdim=True))
-    dens = histogram_density(arms.histogram, features, _bins_of(model, features.shape[1]))
+    dens = histogram_density(arms.histogram, features, _bins_of(model, features.shape[1]),
+                             index)
     log_fg = torch.log((1.0 - uniform) * dens + uniform)
     logit = log_fg - log_background + torch.logit(torch.tensor(prior)).item()
     return torch.sigmoid(logit)

@@ -14,7 +14,7 @@ set at once (seed paper, sections 3.2-3.3): per limb ``log P = edge + texture``,
 blended by the distortion factor, summed over the four limbs (the limbs'
 measurements multiply).
 
-Two texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"`` (the
+Texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"`` (the
 default), the foreground-versus-background log-likelihood ratio of the limb's block
 samples, and ``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the
 first frame.
@@ -37,10 +37,10 @@ from torchballet.likelihood.background import (
     background_log_density,
     brightness_gain,
     fit_background,
-    limb_distance,
+    limb_masks,
     noise_std,
     select_videos,
-    torso_distance,
+    torso_mask,
     update_background,
 )
 from torchballet.likelihood.distortion import apply_distortion
@@ -63,6 +63,7 @@ from torchballet.likelihood.foreground import (
 from torchballet.likelihood.springs import explained_by_lines, grouped_log_support
 from torchballet.likelihood.texture import (
     block_histograms,
+    colour_bin_index,
     colour_features,
     texture_log_likelihood,
 )
@@ -78,7 +79,7 @@ __all__ = [
 ]
 
 #: Names of the texture terms :class:`ImageLikelihoodConfig` accepts.
-TEXTURE_MODELS = ("ratio", "kl")
+TEXTURE_MODELS = ("ratio", "kl", "both")
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,8 @@ class ImageLikelihoodConfig:
         distortion: blend each limb's term by the distortion factor (section 3.3), so
             a foreshortened limb's measurement counts less.
         texture_model: ``"ratio"`` (foreground / background log-likelihood ratio of the
-            limb's samples) or ``"kl"`` (the paper's KL to the first frame's blocks).
+            limb's samples), ``"kl"`` (the paper's KL to the first frame's blocks) or
+            ``"both"`` (their sum).
         colour_bins: bins per colour channel of the background and foreground colour
             histograms.
         bg_std_floor: least standard deviation of a background pixel's Gaussian
@@ -281,7 +283,17 @@ class ImageLikelihoodConfig:
     @property
     def needs_background(self) -> bool:
         """Whether :meth:`ImageLikelihood.prepare` reads the background model."""
-        return self.texture_model == "ratio" or self.edge_contrast
+        return self.uses_ratio or self.edge_contrast
+
+    @property
+    def uses_ratio(self) -> bool:
+        """Whether the texture term includes the foreground / background log ratio."""
+        return self.texture_model in ("ratio", "both")
+
+    @property
+    def uses_kl(self) -> bool:
+        """Whether the texture term includes the paper's KL to the reference blocks."""
+        return self.texture_model in ("kl", "both")
 
 
 @dataclass(frozen=True)
@@ -491,20 +503,16 @@ class ImageLikelihood(MeasurementModel):
         hist = block_histograms(features, proj.samples, c.bins)  # (B, 1, 4, nb, n)
         self.reference_ = hist[:, 0].detach()
         h, w = features.shape[-2:]
-        distance = limb_distance(pose, self.body, self.camera, h, w, self.radius_scale_)
-        margin = c.bg_margin * self._radius_px()
-        parts = self._with_torso(distance)
+        seen, inside = self._masks(pose, h, w, self.radius_scale_)
         trusted = None
         if c.bg_exclude_torso:  # the torso box's fill would come from legs and neck
-            trusted = (parts[:, -1:] > margin).to(torch.float32)
+            trusted = 1.0 - self._torso(h, w).expand_as(seen)
         self.background_ = fit_background(
-            features, parts, noise_std(first_observation), margin=margin, bins=c.colour_bins,
+            features, seen, noise_std(first_observation), bins=c.colour_bins,
             std_floor=c.bg_std_floor, window=c.bg_window, inpaint_weight=c.bg_inpaint_weight,
             trusted_fill=trusted,
         )
-        self.appearance_ = fit_foreground(
-            features, distance, bins=c.colour_bins, inset=c.fg_inset
-        )
+        self.appearance_ = fit_foreground(features, inside, bins=c.colour_bins)
 
     def update(
         self, observations: torch.Tensor, pose: torch.Tensor, confidence: torch.Tensor
@@ -548,24 +556,39 @@ class ImageLikelihood(MeasurementModel):
         scale = self.radius_scale_
         if scale is not None and scale.shape[0] != nb:
             scale = scale.expand(nb, -1)
-        distance = limb_distance(pose.detach(), self.body, self.camera, h, w, scale)
+        away, inside = self._masks(pose, h, w, scale)
         conf = confidence.detach().to(torch.float32)
         self.background_ = update_background(
-            bg, features, self._with_torso(distance), conf.amin(1), rate=c.bg_rate,
-            margin=c.bg_margin * self._radius_px(), std_floor=c.bg_std_floor,
+            bg, features, away, conf.amin(1), rate=c.bg_rate, std_floor=c.bg_std_floor,
             window=c.bg_window,
         )
         self.appearance_ = update_foreground(
-            fg, features, distance, conf, rate=c.fg_rate,
-            min_confidence=c.fg_min_confidence, inset=c.fg_inset,
+            fg, features, inside, conf, rate=c.fg_rate, min_confidence=c.fg_min_confidence,
         )
 
-    def _with_torso(self, distance: torch.Tensor) -> torch.Tensor:
-        """The arms' part distances plus, with ``bg_exclude_torso``, the torso's."""
-        if not self.config.bg_exclude_torso:
-            return distance
-        torso = torso_distance(self.body, self.camera, *distance.shape[-2:]).to(distance)
-        return torch.cat([distance, torso.expand(distance.shape[0], 1, -1, -1)], dim=1)
+    def _torso(self, height: int, width: int) -> torch.Tensor:
+        """The torso box grown by the background margin, :math:`(1, 1, H, W)` float."""
+        margin = self.config.bg_margin * self._radius_px()
+        return torso_mask(self.body, self.camera, height, width, grow=margin).to(torch.float32)
+
+    def _masks(
+        self, pose: torch.Tensor, height: int, width: int, scale: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Background pixels :math:`(B, 1, H, W)` and limb interiors :math:`(B, 6, H, W)`.
+
+        The background is what lies farther than ``bg_margin`` from the arms (and, with
+        ``bg_exclude_torso``, from the torso box); the interiors are shrunk by
+        ``fg_inset``.
+        """
+        c = self.config
+        margin = c.bg_margin * self._radius_px()
+        near = limb_masks(pose, self.body, self.camera, height, width, grow=margin,
+                          radius_scale=scale).any(1, keepdim=True)
+        if c.bg_exclude_torso:
+            near = near | self._torso(height, width).bool()
+        inside = limb_masks(pose, self.body, self.camera, height, width, grow=-c.fg_inset,
+                            radius_scale=scale)
+        return (~near).to(torch.float32), inside
 
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
@@ -607,11 +630,14 @@ class ImageLikelihood(MeasurementModel):
         bg, _ = self._models_for(features)
         return self._log_background(bg, features)
 
-    def _log_background(self, bg: BackgroundModel, features: torch.Tensor) -> torch.Tensor:
+    def _log_background(
+        self, bg: BackgroundModel, features: torch.Tensor, index: torch.Tensor | None = None
+    ) -> torch.Tensor:
         c = self.config
         gain = brightness_gain(bg, features) if c.gain_compensation else None
         return background_log_density(
-            bg, features, global_weight=c.bg_global_weight, uniform=c.bg_uniform, gain=gain
+            bg, features, global_weight=c.bg_global_weight, uniform=c.bg_uniform, gain=gain,
+            index=index,
         )
 
     def foreground_probability(self, frames: torch.Tensor) -> torch.Tensor:
@@ -647,12 +673,15 @@ class ImageLikelihood(MeasurementModel):
         log_ratio = prob = None
         if c.needs_background:
             bg, fg = self._models_for(features)
-            log_bg = self._log_background(bg, features)
-            if c.texture_model == "ratio":
-                log_ratio = log_ratio_maps(fg, features, log_bg, uniform=c.fg_uniform)
+            index = colour_bin_index(features, c.colour_bins)
+            log_bg = self._log_background(bg, features, index)
+            if c.uses_ratio:
+                log_ratio = log_ratio_maps(fg, features, log_bg, uniform=c.fg_uniform,
+                                           index=index)
                 if c.ratio_blur > 0:
                     log_ratio = gaussian_blur(log_ratio, c.ratio_blur * self._radius_px())
-            prob = foreground_probability(fg, features, log_bg, uniform=c.fg_uniform)
+            prob = foreground_probability(fg, features, log_bg, uniform=c.fg_uniform,
+                                          index=index)
             if c.edge_contrast:
                 contrast = contrast_weights(
                     segments, prob, offset=c.edge_contrast_offset * self._radius_px()
@@ -731,7 +760,7 @@ class ImageLikelihood(MeasurementModel):
                 "observation must come from ImageLikelihood.prepare, got "
                 f"{type(observation).__name__}"
             )
-        if self.config.texture_model == "kl":
+        if self.config.uses_kl:
             if self.reference_ is None:
                 raise NotFittedError(
                     "ImageLikelihood.initialize (or fit_appearance) must be called before "
@@ -743,10 +772,10 @@ class ImageLikelihood(MeasurementModel):
                     f"the reference appearance is for B={n_ref} videos but the observation "
                     f"has B={observation.batch_size} frames"
                 )
-        elif observation.log_ratio is None:
+        if self.config.uses_ratio and observation.log_ratio is None:
             raise ShapeError(
                 "the observation has no log-ratio maps: prepare it with a likelihood whose "
-                "texture_model is 'ratio'"
+                "texture_model is 'ratio' or 'both'"
             )
         check_shape(angles, (None, None, 2, 4), "angles")
         if angles.shape[0] != observation.batch_size:
@@ -855,14 +884,15 @@ class ImageLikelihood(MeasurementModel):
         c = self.config
         proj = self.project(angles)
         edge = self._edge_limbs(proj, obs.segments.segments, obs.segment_weight)
-        if c.texture_model == "ratio":
+        texture = torch.zeros_like(edge)
+        if c.uses_ratio:
             assert obs.log_ratio is not None
-            texture = ratio_texture_log_likelihood(
+            texture = texture + ratio_texture_log_likelihood(
                 obs.log_ratio, proj.samples, weight=c.ratio_weight, clip=c.ratio_clip
             )
-        else:
+        if c.uses_kl:
             assert self.reference_ is not None
-            texture = texture_log_likelihood(
+            texture = texture + texture_log_likelihood(
                 obs.features, proj.samples, self.reference_,
                 bins=c.bins, weight=c.texture_weight, eps=c.kl_eps,
             )

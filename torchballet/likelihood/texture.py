@@ -298,7 +298,8 @@ def colour_histogram(
 
 
 def histogram_density(
-    histograms: torch.Tensor, features: torch.Tensor, bins: int
+    histograms: torch.Tensor, features: torch.Tensor, bins: int,
+    index: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Colour density of every pixel under each histogram (per unit colour volume).
 
@@ -310,6 +311,7 @@ def histogram_density(
         histograms: histograms summing to 1 with shape :math:`(B, M, bins ** C)`.
         features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
         bins: bins per channel.
+        index: :func:`colour_bin_index` of ``features`` if already computed.
 
     Returns:
         densities with shape :math:`(B, M, H, W)`.
@@ -323,6 +325,8 @@ def histogram_density(
     n_bins = bins**nc
     check_shape(histograms, (nb, None, n_bins), "histograms")
     m = histograms.shape[1]
-    index = colour_bin_index(features, bins).reshape(nb, 1, -1).expand(nb, m, -1)
-    dens = torch.gather(histograms, 2, index) * float(n_bins)
+    if index is None:
+        index = colour_bin_index(features, bins)
+    flat = index.reshape(nb, 1, -1).expand(nb, m, -1)
+    dens = torch.gather(histograms, 2, flat) * float(n_bins)
     return dens.reshape(nb, m, hh, ww)
