@@ -126,3 +126,10 @@ def test_lookup_names_the_valid_entries_in_registry_order() -> None:
         lookup(reg, "c", "letter", "letters")
     with pytest.raises(ConfigError, match="valid letters"):
         lookup(reg, ["unhashable"], "letter", "letters")
+
+
+def test_lookup_passes_an_entry_of_the_type_through() -> None:
+    entry = 3.5
+    assert lookup({"a": 1.0}, entry, "number", "numbers", float) is entry
+    with pytest.raises(ConfigError, match="unknown number 3.5"):
+        lookup({"a": 1.0}, entry, "number", "numbers")

@@ -165,14 +165,21 @@ def check_angle_frames(angles: object, name: str = "angles") -> torch.Tensor:
     return a
 
 
-def lookup(registry: Mapping[str, V], name: object, what: str, plural: str) -> V:
+def lookup(
+    registry: Mapping[str, V],
+    name: object,
+    what: str,
+    plural: str,
+    entry_type: type[V] | None = None,
+) -> V:
     """The entry ``name`` of a registry of named configurations.
 
     Args:
         registry: names to entries, in the order the message lists them.
-        name: the name asked for.
+        name: the name asked for (an instance of ``entry_type`` passes through).
         what: what an entry is called in the message (``"tracker preset"``).
         plural: the plural in the message (``"presets"``).
+        entry_type: the entries' type, for passing a ready-made entry through.
 
     Raises:
         ConfigError: (a ``ValueError``) for an unknown name, listing the valid ones.
@@ -181,6 +188,8 @@ def lookup(registry: Mapping[str, V], name: object, what: str, plural: str) -> V
         >>> lookup({"a": 1, "b": 2}, "b", "letter", "letters")
         2
     """
+    if entry_type is not None and isinstance(name, entry_type):
+        return name
     try:
         return registry[name]  # type: ignore[index]
     except (KeyError, TypeError):

@@ -156,9 +156,7 @@ def get_preset(name: str | TrackerPreset) -> TrackerPreset:
     Raises:
         ConfigError: for an unknown name; the message lists the valid ones.
     """
-    if isinstance(name, TrackerPreset):
-        return name
-    return lookup(PRESETS, name, "tracker preset", "presets")
+    return lookup(PRESETS, name, "tracker preset", "presets", TrackerPreset)
 
 
 def build_tracker(

@@ -87,9 +87,7 @@ def get_world(name: str | World) -> World:
     Raises:
         ConfigError: for an unknown name; the message lists the valid ones.
     """
-    if isinstance(name, World):
-        return name
-    return lookup(WORLDS, name, "world", "worlds")
+    return lookup(WORLDS, name, "world", "worlds", World)
 
 
 def held_out_worlds() -> list[str]:

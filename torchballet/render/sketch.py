@@ -153,9 +153,7 @@ def get_sketch_style(style: str | SketchStyle) -> SketchStyle:
     Raises:
         ConfigError: for an unknown name (the message lists the valid ones).
     """
-    if isinstance(style, SketchStyle):
-        return style
-    return lookup(SKETCH_STYLES, style, "sketch style", "sketch styles")
+    return lookup(SKETCH_STYLES, style, "sketch style", "sketch styles", SketchStyle)
 
 
 def _rgb(c: RGB | np.ndarray) -> np.ndarray:

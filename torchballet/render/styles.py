@@ -108,9 +108,7 @@ def get_style(style: str | RenderStyle) -> RenderStyle:
     Raises:
         ConfigError: for an unknown name (the message lists the valid ones).
     """
-    if isinstance(style, RenderStyle):
-        return style
-    return lookup(STYLES, style, "render style", "styles")
+    return lookup(STYLES, style, "render style", "styles", RenderStyle)
 
 
 def texture(mat: Material, along: torch.Tensor, across: torch.Tensor) -> torch.Tensor:
