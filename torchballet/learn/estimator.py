@@ -41,6 +41,7 @@ from torchballet.learn.refine import (
     warped_residuals,
 )
 from torchballet.learn.vocabulary import mdl_vocabulary
+from torchballet.learn.vocabulary.description_length import letter_bits_of
 
 __all__ = [
     "FitConfig",
@@ -99,6 +100,12 @@ class FitConfig:
             data before merging (:func:`~torchballet.learn.merge.mdl_alpha`), no
             free constant.
             ``alpha`` (0.01) would merge only exact duplicates.
+        symbol_holds: held poses get symbols of their own (one letter per held
+            pose, moves spelt by the moving frames' FCM symbols only; see
+            :func:`~torchballet.learn.quantize.symbolize`, holds by ``hold_speed``).
+        lexicon_bits: price each lexicon letter of the MDL vocabulary at
+            ``log2(alphabet size)`` bits, the code's own unit, instead of 1 (the
+            paper's count; see :func:`~torchballet.learn.vocabulary.mdl_vocabulary`).
         readable_names: name each primitive by the poses it connects
             (:func:`~torchballet.learn.naming.primitive_names`: ballet positions when
             the held poses are ballet, otherwise arm directions); ``False`` keeps
@@ -132,6 +139,8 @@ class FitConfig:
     seed: int = 0
     merge: bool = True
     merge_alpha: float | None = None
+    symbol_holds: bool = False
+    lexicon_bits: bool = False
     readable_names: bool = True
     behaviours: bool = True
     behaviour_config: BehaviourConfig | None = None
@@ -187,8 +196,14 @@ def fit(
         min_dwell=cfg.min_dwell,
         refine_iter=cfg.symbol_refine_iter,
         generator=gen,
+        hold_speed=cfg.hold_speed if cfg.symbol_holds else 0.0,
     )
-    voc = mdl_vocabulary(sym.sentences, screening=cfg.screening, node_limit=cfg.node_limit)
+    voc = mdl_vocabulary(
+        sym.sentences,
+        screening=cfg.screening,
+        node_limit=cfg.node_limit,
+        letter_bits=letter_bits_of(sym.sentences) if cfg.lexicon_bits else 1.0,
+    )
     lens = [int(x.shape[0]) for x in seqs]
     init = initial_segments(
         sym.runs,

@@ -440,6 +440,93 @@ def smooth_labels(
     return out
 
 
+def _find_holds(seqs: list[torch.Tensor], hold_speed: float, hold_min: int) -> list[torch.Tensor]:
+    """Per sequence a hold index per frame (``-1`` moving): slow runs of ``hold_min``+."""
+    from torchballet.learn.instances import _speed  # one smoothed speed for holds
+
+    speeds = [_speed(x) for x in seqs]
+    peak = float(torch.quantile(torch.cat(speeds), 0.95))
+    out = []
+    n = 0
+    for v in speeds:
+        ids = torch.full((v.shape[0],), -1, dtype=torch.long)
+        for a, b, slow in labels_to_runs((v < hold_speed * peak).long()):
+            if slow and b - a >= hold_min:
+                ids[a:b] = n
+                n += 1
+        out.append(ids)
+    return out
+
+
+def _hold_symbols(
+    seqs: list[torch.Tensor],
+    holds: list[torch.Tensor],
+    raw: list[torch.Tensor],
+    u_parts: list[torch.Tensor],
+    centers: torch.Tensor,
+    distance: float,
+    min_dwell: int,
+    approach: float,
+) -> tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
+    """Give held runs their hold symbols ``n_fcm + h``; absorb the slivers between.
+
+    A moving run next to a hold whose FCM centre lies within ``approach`` of the
+    hold's pose (the slow start or end of a move, the same letter for every move
+    that leaves or reaches the pose) joins the hold too.
+    """
+    n_fcm = int(centers.shape[0])
+    runs = []  # (length, sequence, start, end, mean pose)
+    for i, (x, ids) in enumerate(zip(seqs, holds)):
+        for a, b, h in labels_to_runs(ids):
+            if h >= 0:
+                runs.append((b - a, i, a, b, x[a:b].to(torch.float64).mean(0)))
+    runs.sort(key=lambda r: (-r[0], r[1], r[2]))
+    poses: list[torch.Tensor] = []
+    weight: list[float] = []
+    labels = [lab.clone() for lab in raw]
+    for n, i, a, b, pose in runs:  # leader clustering, longest holds first
+        d = torch.stack([(pose - p).norm() for p in poses]) if poses else None
+        k = int(torch.argmin(d)) if d is not None else -1
+        if d is None or float(d[k]) > distance:
+            poses.append(pose.clone())
+            weight.append(float(n))
+            k = len(poses) - 1
+        else:
+            poses[k] = (weight[k] * poses[k] + n * pose) / (weight[k] + n)
+            weight[k] += n
+        labels[i][a:b] = n_fcm + k
+    n_hold = len(poses)
+    c64 = centers.to(torch.float64)
+    out_u = []
+    for i, lab in enumerate(labels):
+        rs = [list(r) for r in labels_to_runs(lab)]
+        changed = True
+        while changed:  # slivers, and a move's letters at the pose, join the hold
+            changed = False
+            for j, (a, b, sym) in enumerate(rs):
+                if sym >= n_fcm:
+                    continue
+                nb = [q for q in (j - 1, j + 1) if 0 <= q < len(rs) and rs[q][2] >= n_fcm]
+                near = [
+                    q for q in nb if float((c64[sym] - poses[rs[q][2] - n_fcm]).norm()) < approach
+                ]
+                pick = nb[:1] if b - a < min_dwell else near[:1]
+                if pick:
+                    rs[j][2] = rs[pick[0]][2]
+                    rs = _coalesce(rs)
+                    changed = True
+                    break
+        for a, b, sym in rs:
+            lab[a:b] = sym
+        u = torch.cat([u_parts[i], torch.zeros(lab.shape[0], n_hold, dtype=u_parts[i].dtype)], 1)
+        is_hold = lab >= n_fcm
+        u[is_hold] = 0.0
+        u[is_hold, lab[is_hold]] = 1.0
+        out_u.append(u)
+    pose_t = torch.stack(poses) if poses else torch.zeros(0, seqs[0].shape[1], dtype=torch.float64)
+    return pose_t, labels, out_u
+
+
 def symbolize(
     sequences: list[torch.Tensor],
     *,
@@ -452,8 +539,25 @@ def symbolize(
     merge_distance: float | None = None,
     refine_iter: int = 20,
     generator: torch.Generator | None = None,
+    hold_speed: float = 0.0,
+    hold_min: int = 4,
+    hold_distance: float = 0.3,
+    approach_distance: float = 0.45,
 ) -> Symbolization:
     """Quantise pose sequences into symbol sentences (FCM, merging, anti-chatter).
+
+    With ``hold_speed > 0`` held poses get symbols of their own (*hold symbols*):
+    a run of at least ``hold_min`` frames whose smoothed speed stays below
+    ``hold_speed`` times the 95th percentile speed is a hold; holds whose mean
+    poses lie within ``hold_distance`` of a hold symbol's pose share it (leader
+    clustering, longest holds first), so every held pose is one letter however
+    its jitter falls between FCM centres, and a move's letters never include the
+    letter of the pose it starts from (which would make that pose's one-letter
+    word a substring of every move word); the moving frames next to a hold that
+    stay near its pose join it (``approach_distance``), so that moves do not share
+    their first and last letters with every other move at that pose. FCM then
+    clusters the moving frames only, its ``n_symbols`` centres all spent on the
+    paths between poses.
 
     Args:
         sequences: pose sequences, each of shape :math:`(T, J)` (same ``J``).
@@ -477,9 +581,20 @@ def symbolize(
             (29% of the instances of a move share its most common string with
             refinement, 68% without; ``scripts/study_words.py``).
         generator: randomness for the FCM seeding; ``None`` uses seed 0.
+        hold_speed: relative speed below which frames are held (``0``: no hold
+            symbols, the paper's single FCM alphabet).
+        hold_min: shortest hold in frames.
+        hold_distance: holds closer than this (radians, Euclidean over ``J``) share
+            a symbol.
+        approach_distance: a moving run next to a hold whose FCM centre lies
+            this close to the hold's pose joins the hold (the slow start or end
+            of a move; the letter every move leaving or reaching that pose would
+            share). 0.45 was chosen over 0.3 on synthetic ballet seed 1000 (MDL
+            words as primitives: boundary F1 0.82 against 0.67).
 
     Returns:
-        :class:`Symbolization`.
+        :class:`Symbolization`; with hold symbols, ``centers`` holds the FCM centres
+        then the hold poses, and a held frame's membership is 1 in its hold symbol.
 
     Raises:
         ConfigError: no sequences or invalid options.
@@ -505,6 +620,13 @@ def symbolize(
         raise ConfigError(f"min_dwell must be an int >= 1, got {min_dwell!r}")
     if margin < 0:
         raise ConfigError(f"margin must be >= 0, got {margin}")
+    if not (hold_speed >= 0 and hold_distance >= 0) or not (
+        isinstance(hold_min, int) and hold_min >= 1
+    ):
+        raise ConfigError(
+            f"need hold_speed >= 0, hold_distance >= 0 and an int hold_min >= 1, got "
+            f"{hold_speed!r}, {hold_distance!r}, {hold_min!r}"
+        )
     seqs = check_sequences(sequences, min_dwell)
     X = torch.cat(seqs, dim=0)
     n_total = X.shape[0]
@@ -512,16 +634,24 @@ def symbolize(
         raise ValueRangeError(
             f"the sequences have {n_total} frames in all; at least n_symbols={n_symbols} are needed"
         )
-    n_fcm = min(n_clusters, n_total)
-    res = fuzzy_cmeans(X, n_fcm, m=m, generator=generator)
+    holds = _find_holds(seqs, hold_speed, hold_min) if hold_speed > 0 else None
+    moving = X
+    if holds is not None:
+        held = torch.cat([h >= 0 for h in holds])
+        if int((~held).sum()) >= max(n_symbols, n_clusters // 2):
+            moving = X[~held]
+    n_fcm = min(n_clusters, moving.shape[0])
+    res = fuzzy_cmeans(moving, n_fcm, m=m, generator=generator)
     centers, u = merge_clusters(
         res.centers, res.memberships, n_symbols, m=m, merge_distance=merge_distance
     )
     if centers.shape[0] > len(SYMBOLS):
         centers, u = merge_clusters(centers, u, len(SYMBOLS), m=m)
     if refine_iter > 0:
-        ref = fuzzy_cmeans(X, centers.shape[0], m=m, max_iter=refine_iter, init=centers)
+        ref = fuzzy_cmeans(moving, centers.shape[0], m=m, max_iter=refine_iter, init=centers)
         centers, u = ref.centers, ref.memberships
+    if moving is not X:
+        u = fcm_memberships(X.to(torch.float64), centers.to(torch.float64), m).to(u.dtype)
     # Split memberships per sequence, label, then renumber symbols by first use.
     sizes = [s.shape[0] for s in seqs]
     u_parts = list(torch.split(u, sizes, dim=0))
@@ -529,6 +659,16 @@ def symbolize(
         smooth_labels(p, margin=margin, min_dwell=min_dwell, chatter_ratio=chatter_ratio)
         for p in u_parts
     ]
+    if holds is not None:
+        hold_poses, raw, u_parts = _hold_symbols(
+            seqs, holds, raw, u_parts, centers, hold_distance, min_dwell, approach_distance
+        )
+        if centers.shape[0] + hold_poses.shape[0] > len(SYMBOLS):
+            raise ConfigError(
+                f"{int(centers.shape[0])} symbols and {int(hold_poses.shape[0])} hold symbols "
+                f"exceed the {len(SYMBOLS)} letters; raise hold_distance or lower n_symbols"
+            )
+        centers = torch.cat([centers, hold_poses.to(centers.dtype)])
     order: list[int] = []
     seen: set[int] = set()
     for lab in raw:
