@@ -38,6 +38,9 @@ __all__ = [
     "arm_features",
     "boundaries_of",
     "boundary_scores",
+    "evaluate_cmu05",
+    "evaluate_cmu86",
+    "evaluate_exercises",
     "frame_accuracy",
     "frame_labels",
     "pool_scores",
@@ -397,3 +400,206 @@ def ruptures_boundaries(
     else:
         raise ConfigError(f"unknown method {method!r}; valid: ['kernelcpd', 'pelt']")
     return [int(e) for e in ends[:-1]]
+
+
+# ------------------------------------------------------------------ studies
+def _peers(
+    angles: torch.Tensor,
+    n_true: int,
+    windows: Sequence[tuple[int, int]] | None,
+    true: list[int],
+    tolerance: int | None,
+    labels: list[Any] | None,
+    penalty: float = 10.0,
+) -> dict[str, Any]:
+    """Pelt (rbf, ``penalty``) and KernelCPD (rbf, the true count) on sin/cos of the angles."""
+    feats = arm_features(angles)
+    out: dict[str, Any] = {}
+    for name, kw in (
+        ("ruptures_pelt_rbf", {"method": "pelt", "penalty": penalty}),
+        ("ruptures_kernelcpd_true_count", {"method": "kernelcpd", "n_boundaries": n_true}),
+    ):
+        b = ruptures_boundaries(feats, **kw)  # type: ignore[arg-type]
+        res: dict[str, Any] = boundary_scores(b, true, tolerance=tolerance, windows=windows)
+        if labels is not None:
+            edges = [0, *b, len(labels)]
+            pred = [i for i in range(len(edges) - 1) for _ in range(edges[i + 1] - edges[i])]
+            res["frame_accuracy"] = frame_accuracy([pred], [labels])
+        out[name] = res
+    return out
+
+
+def evaluate_cmu86(
+    cmu: str | Path, *, fps: float = 30.0, options: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """CMU 86_01 against its human labels: torchballet's behaviours and primitives, and peers.
+
+    One clip, learned from itself (``fit_clips([clip])``); a boundary matches one to
+    one inside its label window ``[a, c]``; frame accuracy after Hungarian matching.
+
+    Args:
+        cmu: the folder with ``86.asf``, ``86_01.amc`` and ``86_01_labels.txt``.
+        fps: the frame rate the arm angles are resampled to.
+        options: :func:`~torchballet.learn.fit_clips` options.
+
+    Returns:
+        A plain dict of scores, counts and times.
+    """
+    import time
+
+    from torchballet.data import load_amc
+    from torchballet.learn import fit_clips
+
+    d = Path(cmu)
+    clip = load_amc(d / "86.asf", d / "86_01.amc").resample(fps)
+    lab = read_haca_labels(d / "86_01_labels.txt", fps=fps, n_frames=clip.n_frames)
+    t0 = time.perf_counter()
+    model = fit_clips([clip], **(options or {}))
+    took = time.perf_counter() - t0
+    truth = lab.labels()
+    beh = model.behaviour_segments[0] if model.behaviour_segments else [(0, clip.n_frames, "")]
+    out: dict[str, Any] = {
+        "frames": clip.n_frames,
+        "fps": fps,
+        "fit_s": took,
+        "true_boundaries": len(lab.boundaries),
+        "primitives": model.n_primitives,
+        "behaviours": boundary_scores(boundaries_of(beh), lab.boundaries, windows=lab.windows),
+        "behaviour_segments": [list(s) for s in beh],
+    }
+    out["behaviours"]["frame_accuracy"] = frame_accuracy(
+        [frame_labels(beh, clip.n_frames)], [truth]
+    )
+    for a, arm in ((0, "right"), (1, "left")):
+        segs = model.segments[a]
+        out[f"primitives_{arm}"] = boundary_scores(
+            boundaries_of(segs), lab.boundaries, windows=lab.windows
+        )
+        out[f"primitives_{arm}"]["frame_accuracy"] = frame_accuracy(
+            [frame_labels(segs, clip.n_frames)], [truth]
+        )
+    out.update(_peers(clip.angles, len(lab.boundaries), lab.windows, lab.boundaries, None, truth))
+    return out
+
+
+def evaluate_exercises(
+    seed: int = 2000,
+    n_sequences: int = 4,
+    *,
+    fps: float = 25.0,
+    tolerance: int = 5,
+    options: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The exercise family (:mod:`torchballet.data.synthetic_moves`), never used for tuning.
+
+    Primitives: boundary P/R/F1 of every arm's training segmentation against the
+    true holds and moves within ``+-tolerance`` frames, and the number of
+    primitives against the true number of distinct holds and moves. Behaviours:
+    each clip's behaviours against its exercises (a boundary matches inside the
+    rest between two exercises), frame accuracy after Hungarian matching, and the
+    peers on each clip.
+
+    Args:
+        seed: seed of :func:`~torchballet.data.synthetic_moves.synthetic_exercises`.
+        n_sequences: clips.
+        fps: frame rate.
+        tolerance: primitive boundary tolerance in frames.
+        options: :func:`~torchballet.learn.fit_clips` options.
+
+    Returns:
+        A plain dict of scores, counts and times.
+    """
+    import time
+
+    from torchballet.data.synthetic_moves import synthetic_exercises
+    from torchballet.learn import fit_clips
+
+    clips = synthetic_exercises(n_sequences, fps=fps, seed=seed)
+    t0 = time.perf_counter()
+    model = fit_clips(clips, **(options or {}))
+    took = time.perf_counter() - t0
+    prim = [
+        boundary_scores(
+            boundaries_of(model.segments[2 * i + a]),
+            boundaries_of(c.segments[a]),
+            tolerance=tolerance,
+        )
+        for i, c in enumerate(clips)
+        for a in range(2)
+    ]
+    true_k = len({lab for c in clips for arm in c.segments for _, _, lab in arm})
+    beh, peers, pred, truth = [], [], [], []
+    for i, c in enumerate(clips):
+        segs = model.behaviour_segments[i] if model.behaviour_segments else [(0, c.n_frames, "")]
+        tb = boundaries_of(c.behaviours)
+        beh.append(boundary_scores(boundaries_of(segs), tb, windows=c.behaviour_windows))
+        pred.append(frame_labels(segs, c.n_frames))
+        truth.append(frame_labels(c.behaviours, c.n_frames))
+        peers.append(_peers(c.angles, len(tb), c.behaviour_windows, tb, None, truth[-1]))
+    counts: dict[int, int] = {}
+    for prim_segs in model.segments:
+        for _, _, k in prim_segs:
+            counts[k] = counts.get(k, 0) + 1
+    out: dict[str, Any] = {
+        "seed": seed,
+        "clips": n_sequences,
+        "frames": int(sum(c.n_frames for c in clips)),
+        "fit_s": took,
+        "primitives": model.n_primitives,
+        "true_primitives": true_k,
+        "min_instances": min(counts.values()),
+        "primitive_boundaries": pool_scores(prim),
+        "behaviours": pool_scores(beh),
+        "behaviour_frame_accuracy": frame_accuracy(pred, truth),
+        "behaviour_counts": [len(s) for s in model.behaviour_segments],
+        "true_behaviour_counts": [len(c.behaviours) for c in clips],
+    }
+    for name in peers[0]:
+        out[name] = pool_scores([p[name] for p in peers])
+        out[name]["frame_accuracy"] = float(
+            np.average(
+                [p[name]["frame_accuracy"] for p in peers], weights=[c.n_frames for c in clips]
+            )
+        )
+    return out
+
+
+def evaluate_cmu05(
+    cmu: str | Path, *, fps: float = 25.0, options: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """CMU subject 05 (all trials together): primitives and how often each is seen.
+
+    Args:
+        cmu: the folder with ``05.asf`` and the ``05_*.amc`` trials.
+        fps: the frame rate the arm angles are resampled to.
+        options: :func:`~torchballet.learn.fit_clips` options.
+
+    Returns:
+        A plain dict: counts, instances per primitive, behaviours per trial, time.
+    """
+    import time
+
+    from torchballet.data import load_amc
+    from torchballet.learn import fit_clips
+
+    d = Path(cmu)
+    trials = sorted(d.glob("05_*.amc"))
+    clips = [load_amc(d / "05.asf", p).resample(fps) for p in trials]
+    t0 = time.perf_counter()
+    model = fit_clips(clips, **(options or {}))
+    took = time.perf_counter() - t0
+    counts: dict[int, int] = {}
+    for prim_segs in model.segments:
+        for _, _, k in prim_segs:
+            counts[k] = counts.get(k, 0) + 1
+    return {
+        "trials": [p.stem for p in trials],
+        "frames": int(sum(c.n_frames for c in clips)),
+        "fit_s": took,
+        "primitives": model.n_primitives,
+        "static": sum(p.kind == "static" for p in model.primitives),
+        "min_instances": min(counts.values()),
+        "seen_fewer_than_3": sum(1 for v in counts.values() if v < 3),
+        "names": [p.name for p in model.primitives],
+        "behaviour_counts": [len(s) for s in model.behaviour_segments],
+    }
