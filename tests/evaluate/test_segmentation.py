@@ -213,3 +213,29 @@ def test_ruptures_errors() -> None:
     with pytest.raises(ShapeError):
         ruptures_boundaries(x[:, 0], "pelt")
     assert ruptures_boundaries(x, "kernelcpd", n_boundaries=0) == []
+
+
+# ---------------------------------------------------------------- studies
+def test_evaluate_exercises_smoke() -> None:
+    pytest.importorskip("ruptures")
+    from torchballet.evaluate.segmentation import evaluate_exercises
+
+    res = evaluate_exercises(7, 1, options={"n_clusters": 12, "n_symbols": 8})
+    assert res["clips"] == 1 and res["frames"] > 0 and res["primitives"] >= 2
+    for key in ("primitive_boundaries", "behaviours", "ruptures_pelt_rbf"):
+        assert 0.0 <= res[key]["f1"] <= 1.0
+    assert res["ruptures_kernelcpd_true_count"]["n_pred"] == res["behaviours"]["n_true"]
+    assert 0.0 < res["behaviour_frame_accuracy"] <= 1.0
+    assert len(res["behaviour_counts"]) == 1
+
+
+@pytest.mark.slow
+def test_evaluate_cmu86_smoke(cmu_dir: Path) -> None:
+    pytest.importorskip("ruptures")
+    from torchballet.evaluate.segmentation import evaluate_cmu86
+
+    res = evaluate_cmu86(cmu_dir, fps=15.0, options={"n_clusters": 12, "n_symbols": 8})
+    assert res["true_boundaries"] == 6
+    assert res["behaviour_segments"][0][0] == 0
+    assert res["behaviour_segments"][-1][1] == res["frames"]
+    assert 0.0 <= res["behaviours"]["frame_accuracy"] <= 1.0
