@@ -364,6 +364,7 @@ def test_synthetic_ballet_bad_args(name: str, kw: dict[str, Any]) -> None:
         pytest.param({"height": 48, "width": 64, "yaw": math.inf}, marks=xfail_body),
         {"height": 48, "width": 64, "yaw": float("nan")},
     ],
+    ids=["height_0", "height_negative", "width_0", "yaw_inf", "yaw_nan"],
 )
 def test_camera_bad_args(kw: dict[str, Any]) -> None:
     from torchballet.body import ArmBody, Camera

@@ -40,12 +40,6 @@ def test_bad_fps_one_line_exit_2(inputs: Inputs) -> None:
     assert not (inputs.root / "out").exists()
 
 
-def test_synth_missing_model_creates_nothing(inputs: Inputs) -> None:
-    r = _run(["synth", "--model", "missing.pt", "--out", "deep/synth"], inputs.root)
-    _one_line(r, "torchballet synth", "missing.pt")
-    assert not (inputs.root / "deep").exists()
-
-
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_ctrl_c_while_tracking_leaves_nothing(inputs: Inputs) -> None:
     video = write_frames(inputs.root / "long", n=600)

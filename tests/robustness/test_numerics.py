@@ -56,9 +56,12 @@ _PRECISION = pytest.mark.xfail(
     strict=True, reason=f"owner: {OWNER_TRACK}: normalize_log_weights should subtract the max first"
 )
 NORMALIZE_CASES = [
-    pytest.param(name, dtype, marks=_PRECISION)
-    if (name == "huge" or (name == "tiny" and dtype == torch.float64))
-    else (name, dtype)
+    pytest.param(
+        name,
+        dtype,
+        id=f"{name}-{str(dtype).removeprefix('torch.')}",
+        marks=[_PRECISION] if name == "huge" or (name == "tiny" and dtype == torch.float64) else [],
+    )
     for name in sorted(PATTERNS)
     for dtype in (torch.float32, torch.float64)
 ]
