@@ -20,10 +20,12 @@ Which smoother, and why (measured in ``docs/results/smoothing.md``):
   least-squares quadratic fit over the particles gives a Gaussian *pseudo-observation*
   per arm (precision ``Lambda_t``, information ``eta_t``), exact for a Gaussian angle
   likelihood and a local (Laplace-type) approximation for others; a frame without
-  information (a gap, a degenerate frame) gets ``Lambda_t = 0``. A Rauch-Tung-Striebel
-  pass with integrated-random-walk (white-noise acceleration) dynamics turns them into
-  smoothed means and covariances: inside a gap a smooth bridge between both ends,
-  elsewhere a denoised track.
+  information (a gap, a degenerate frame, or one the quadratic does not describe
+  because the filter's particles were all far from the observation) gets
+  ``Lambda_t = 0``. A Rauch-Tung-Striebel pass with a damped integrated random walk
+  (white-noise acceleration, the velocity decaying) turns them into smoothed means and
+  covariances: inside a gap a bridge between both ends that uses the motion at each
+  end, elsewhere a denoised track.
 * The forward particles are then re-weighted by the backward information
   (the generalised two-filter formula ``p(x_t | z_{1:T}) ~ p(x_t | z_{1:t})
   p(z_{t+1:T} | x_t)``, the second factor being the Gaussian ratio of smoothed to
