@@ -57,11 +57,18 @@ def test_labels_follow_the_grammar(seed: int) -> None:
 
 def test_behaviour_windows_are_rests_of_both_arms(seed: int) -> None:
     for c in synthetic_exercises(2, seed=seed):
-        assert len(c.behaviour_windows) == len(c.behaviours) - 1
-        for (lo, hi), (start, _, _) in zip(c.behaviour_windows, c.behaviours[1:]):
-            assert lo <= start <= hi
+        assert len(c.rest_windows) == len(c.behaviour_windows) == len(c.behaviours) - 1
+        for (lo, hi), (wlo, whi), (start, _, _) in zip(
+            c.rest_windows, c.behaviour_windows, c.behaviours[1:]
+        ):
+            assert wlo <= lo <= start <= hi <= whi
             for arm in range(2):
                 assert set(c.labels(arm)[lo : hi + 1]) == {"hold:down"}
+                # the transition window holds no pose but down
+                assert not any(
+                    lab.startswith("hold:") and lab != "hold:down"
+                    for lab in c.labels(arm)[wlo : whi + 1]
+                )
 
 
 def test_held_poses_are_held_and_moves_move(seed: int) -> None:

@@ -27,8 +27,10 @@ held *poses* (the primitive level):
 
 Labels: per arm ``hold:<pose>`` and ``move:<a>-><b>`` segments, per clip the
 exercise segments (:attr:`ExerciseClip.behaviours`) and, per behaviour boundary,
-the window in which a boundary counts as right (the rest at ``down`` between two
-exercises, both arms still).
+the window in which a boundary counts as right: the transition from the old
+exercise's last distinctive pose to the new one's first
+(:attr:`ExerciseClip.behaviour_windows`), or, stricter, the rest at ``down``
+between them (:attr:`ExerciseClip.rest_windows`).
 """
 
 from __future__ import annotations
@@ -98,11 +100,17 @@ class ExerciseClip(LabeledClip):
             order, end exclusive; boundaries at the middle of the rest between two
             exercises.
         behaviour_windows: per behaviour boundary the inclusive frame window
-            ``(lo, hi)`` of that rest (both arms hold ``down``).
+            ``(lo, hi)`` of the transition: from the last frame an arm holds a pose
+            of the old exercise other than ``down`` to the first frame an arm holds
+            one of the new exercise (what tells the two apart; the role of the
+            ``[a, c]`` windows of the HACA labels).
+        rest_windows: per behaviour boundary the stricter window of the rest
+            itself (both arms hold ``down``).
     """
 
     behaviours: list[Segment] = field(default_factory=list)
     behaviour_windows: list[tuple[int, int]] = field(default_factory=list)
+    rest_windows: list[tuple[int, int]] = field(default_factory=list)
 
 
 class _Item(NamedTuple):
@@ -247,9 +255,18 @@ def _clip(
     # window of the boundary before exercise i > 0: while both arms rest at down
     segs = [_segments(right), _segments(left)]
     windows: list[tuple[int, int]] = []
+    wide: list[tuple[int, int]] = []
     for lo, _ in rests[1:]:
         spans = [next((s, e) for s, e, _ in arm if s <= lo < e) for arm in segs]
-        windows.append((max(s for s, _ in spans), min(e for _, e in spans) - 1))
+        rest = (max(s for s, _ in spans), min(e for _, e in spans) - 1)
+        windows.append(rest)
+        posed = [
+            [(s, e) for s, e, lab in arm if lab.startswith("hold:") and lab != "hold:down"]
+            for arm in segs
+        ]
+        before = [e for arm in posed for s, e in arm if e <= rest[0]]
+        after = [s for arm in posed for s, e in arm if s > rest[1]]
+        wide.append((max(before, default=rest[0]), min(after, default=rest[1] + 1) - 1))
     bounds = [(lo + hi + 1) // 2 for lo, hi in windows]
     edges = [0] + bounds + [total]
     behaviours = [(edges[i], edges[i + 1], plan[i]) for i in range(len(plan))]
@@ -259,7 +276,8 @@ def _clip(
         name=name,
         segments=segs,
         behaviours=behaviours,
-        behaviour_windows=windows,
+        behaviour_windows=wide,
+        rest_windows=windows,
     )
 
 

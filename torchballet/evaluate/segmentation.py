@@ -496,8 +496,9 @@ def evaluate_exercises(
     true holds and moves within ``+-tolerance`` frames, and the number of
     primitives against the true number of distinct holds and moves. Behaviours:
     each clip's behaviours against its exercises (a boundary matches inside the
-    rest between two exercises), frame accuracy after Hungarian matching, and the
-    peers on each clip.
+    transition between two exercises, or, stricter, inside the rest between
+    them), frame accuracy after Hungarian matching, and the peers on each clip
+    (transition windows).
 
     Args:
         seed: seed of :func:`~torchballet.data.synthetic_moves.synthetic_exercises`.
@@ -528,11 +529,12 @@ def evaluate_exercises(
         for a in range(2)
     ]
     true_k = len({lab for c in clips for arm in c.segments for _, _, lab in arm})
-    beh, peers, pred, truth = [], [], [], []
+    beh, beh_rest, peers, pred, truth = [], [], [], [], []
     for i, c in enumerate(clips):
         segs = model.behaviour_segments[i] if model.behaviour_segments else [(0, c.n_frames, "")]
         tb = boundaries_of(c.behaviours)
         beh.append(boundary_scores(boundaries_of(segs), tb, windows=c.behaviour_windows))
+        beh_rest.append(boundary_scores(boundaries_of(segs), tb, windows=c.rest_windows))
         pred.append(frame_labels(segs, c.n_frames))
         truth.append(frame_labels(c.behaviours, c.n_frames))
         peers.append(_peers(c.angles, len(tb), c.behaviour_windows, tb, None, truth[-1]))
@@ -550,6 +552,7 @@ def evaluate_exercises(
         "min_instances": min(counts.values()),
         "primitive_boundaries": pool_scores(prim),
         "behaviours": pool_scores(beh),
+        "behaviours_rest_windows": pool_scores(beh_rest),
         "behaviour_frame_accuracy": frame_accuracy(pred, truth),
         "behaviour_counts": [len(s) for s in model.behaviour_segments],
         "true_behaviour_counts": [len(c.behaviours) for c in clips],
