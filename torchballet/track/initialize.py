@@ -26,7 +26,7 @@ wrist pixels into angles and a camera by a differentiable inverse-kinematics fit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
@@ -55,6 +55,26 @@ _WAIST = 0.35  # metres below the neck base: the torso below, hips and legs, is 
 _LOGIT_CLAMP = 3.0
 _SEG_LEVELS = 8  # colour levels per channel of the segmentation score's histograms
 _EDGE_ONLY = ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False)
+_LEG_LENGTH = 0.8  # hips to feet as the renderer draws them, metres
+
+
+@dataclass(frozen=True)
+class _Figure(ArmBody):
+    """The body as the silhouette sees it: an :class:`ArmBody` plus its fixed parts.
+
+    Attributes:
+        legs: model hips and legs below the torso (as the renderer draws them); when
+            ``False`` the column below the waist is ignored instead (a body whose
+            hips, legs or skirt the model would not fit).
+    """
+
+    legs: bool = True
+
+
+def _figure(body: ArmBody, legs: bool, torso_factor: float = 1.0) -> _Figure:
+    fields = {f: getattr(body, f) for f in ArmBody.__dataclass_fields__}
+    fields["torso_half_width"] = torso_factor * body.torso_half_width
+    return _Figure(**fields, legs=legs)
 
 
 @dataclass(frozen=True)
@@ -84,6 +104,8 @@ class InitConfig:
         torso_widths: factors on the body's torso half width tried by the template
             search (people and clothes differ; the arms' geometry is unchanged); the
             best is kept for the silhouette of that camera.
+        legs: model hips and legs below the torso; ``False`` ignores the column below
+            the waist instead (for bodies the model's legs would not fit).
         n_poses: most candidate poses per arm (farthest-point subset of the learned poses).
         edge_weight: weight of the edge term against the silhouette term.
         border_weight: weight of the border colour model's log-odds summed over the
@@ -111,11 +133,12 @@ class InitConfig:
     n_scales: int = 20
     scale_range: tuple[float, float] = (0.3, 1.6)
     n_cameras: int = 6
-    torso_widths: tuple[float, ...] = (0.8, 1.0, 1.25, 1.5)
+    torso_widths: tuple[float, ...] = (1.0,)
+    legs: bool = True
     n_poses: int = 192
     edge_weight: float = 1.0
-    border_weight: float = 0.5
-    scale_prior: float | None = 0.35
+    border_weight: float = 0.0
+    scale_prior: float | None = None
     scale_prior_weight: float = 30.0
     ascent_rounds: int = 2
     n_refine: int = 3
@@ -139,9 +162,10 @@ class InitConfig:
         for name, (v, lo) in ints.items():
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise ConfigError(f"InitConfig.{name} must be an int >= {lo}, got {v!r}")
-        lo, hi = self.scale_range
-        if not (0 < lo <= hi and math.isfinite(hi)):
-            raise ConfigError(f"InitConfig.scale_range must be 0 < low <= high, got {lo, hi}")
+        low, high = self.scale_range
+        if not (0 < low <= high and math.isfinite(high)):
+            raise ConfigError(
+                f"InitConfig.scale_range must be 0 < low <= high, got {low, high}")
         if not 0 < self.border < 0.5:
             raise ConfigError(f"InitConfig.border must be in (0, 0.5), got {self.border}")
         for name in ("edge_weight", "learning_rate", "min_contrast", "min_person_area"):
@@ -367,26 +391,30 @@ def _torso_half_width(body: ArmBody, yaw: float) -> float:
     return math.hypot(tw * math.cos(yaw), td * math.sin(yaw))
 
 
-def _template_boxes(body: ArmBody, yaw: float) -> tuple[torch.Tensor, torch.Tensor]:
+def _template_boxes(body: _Figure, yaw: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Boxes ``(x0, x1, y0, y1)`` in metres of the template of the parts that do not move.
 
-    Returns ``(parts (5, 4), ignored (1, 4))``: disjoint boxes of head, neck, upper
-    torso and the shoulders beside it; and the column below the waist (hips, legs,
-    a skirt: shapes the model does not know), which counts neither as dancer nor as
-    backdrop.
+    Returns ``(parts (n, 4), ignored (1, 4))``: disjoint boxes of head, neck, torso,
+    the shoulders beside it and (with ``body.legs``) the legs; and the column below
+    the waist that counts neither as dancer nor as backdrop (empty with legs).
     """
     hw = _torso_half_width(body, yaw)
     sw = max(hw, body.shoulder_half_width * abs(math.cos(yaw)) + 0.8 * body.upper_arm_radius)
     hr = body.head_radius
     head_c = _NECK_TOP + _HEAD_RISE * hr
+    bottom = body.torso_height if body.legs else _WAIST
     parts = [
         (-0.8 * hr, 0.8 * hr, head_c - 0.8 * hr, head_c + 0.8 * hr),  # head
         (-0.04, 0.04, 0.0, head_c - 0.8 * hr),  # neck
-        (-hw, hw, -_WAIST, 0.0),  # upper torso
+        (-hw, hw, -bottom, 0.0),  # torso
         (-sw, -hw, -0.06, 0.02),  # shoulders beside the torso
         (hw, sw, -0.06, 0.02),
     ]
-    ignored = [(-hw, hw, -10.0, -_WAIST)]
+    if body.legs:
+        parts.append((-0.85 * hw, 0.85 * hw, -bottom - _LEG_LENGTH, -bottom))
+        ignored = [(0.0, 0.0, 0.0, 0.0)]
+    else:
+        ignored = [(-hw, hw, -10.0, -_WAIST)]
     return torch.tensor(parts, dtype=torch.float64), torch.tensor(ignored, dtype=torch.float64)
 
 
@@ -420,7 +448,7 @@ def _sat(x: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def _template_scores(grid: _Grid, body: ArmBody, yaw: float, scales: torch.Tensor,
+def _template_scores(grid: _Grid, body: _Figure, yaw: float, scales: torch.Tensor,
                      stride: int, border_weight: float) -> torch.Tensor:
     """Score of the fixed parts' box template ``(n_s, Hg', Wg')``.
 
@@ -475,7 +503,7 @@ def _template_scores(grid: _Grid, body: ArmBody, yaw: float, scales: torch.Tenso
 
 def _camera_candidates(
     grid: _Grid, body: ArmBody, yaw: float, base_scale: float, cfg: InitConfig, n: int
-) -> list[tuple[float, Camera, ArmBody]]:
+) -> list[tuple[float, Camera, _Figure]]:
     """The best ``n`` distinct ``(score, camera, silhouette body)`` of the template search.
 
     The silhouette body is ``body`` with the best of ``cfg.torso_widths`` applied.
@@ -484,8 +512,7 @@ def _camera_candidates(
     rel = torch.logspace(math.log10(lo), math.log10(hi), cfg.n_scales, dtype=torch.float64)
     scales = rel * base_scale / grid.f
     stride = 2
-    bodies = [replace(body, torso_half_width=f * body.torso_half_width)
-              for f in cfg.torso_widths]
+    bodies = [_figure(body, cfg.legs, f) for f in cfg.torso_widths]
     per_width = torch.stack([_template_scores(grid, b, yaw, scales, stride, cfg.border_weight)
                              for b in bodies])
     per_width = torch.nan_to_num(per_width, nan=-math.inf)
@@ -515,14 +542,13 @@ def _camera_candidates(
 
 
 def _torso_for_camera(grid: _Grid, body: ArmBody, camera: Camera,
-                      cfg: InitConfig) -> ArmBody:
+                      cfg: InitConfig) -> _Figure:
     """The silhouette body (best torso width) for a known camera."""
     f = grid.f
     scales = torch.tensor([camera.scale / f], dtype=torch.float64)
     iy = int(np.clip(round((camera.center[1] - (f - 1) / 2) / f), 0, grid.shape[0] - 1))
     ix = int(np.clip(round((camera.center[0] - (f - 1) / 2) / f), 0, grid.shape[1] - 1))
-    bodies = [replace(body, torso_half_width=w * body.torso_half_width)
-              for w in cfg.torso_widths]
+    bodies = [_figure(body, cfg.legs, w) for w in cfg.torso_widths]
     scores = [float(_template_scores(grid, b, camera.yaw, scales, 1, cfg.border_weight)[0, iy, ix])
               for b in bodies]
     return bodies[int(np.argmax(scores))]
@@ -567,30 +593,41 @@ def _project(points: torch.Tensor, scale: torch.Tensor, center: torch.Tensor,
     return torch.stack([u, v], dim=-1)
 
 
-def _static_parts(body: ArmBody, yaw: float) -> tuple[torch.Tensor, torch.Tensor, list[bool]]:
+def _static_parts(body: _Figure, yaw: float) -> tuple[torch.Tensor, torch.Tensor, list[bool]]:
     """Body-frame ends ``(n, 2, 3)``, radii ``(n, 2)`` metres and caps of the fixed parts.
 
-    Upper torso (down to the waist), shoulder yoke, neck and head, as the renderer
-    draws them; below the waist is the ignored column (:func:`_care`).
+    Torso, shoulder yoke, neck, head and (with ``body.legs``) legs, as the renderer
+    draws them; without legs the torso stops at the waist (see :func:`_care`).
     """
     hw = _torso_half_width(body, yaw)
-    w, hr = body.shoulder_half_width, body.head_radius
+    w, hr, h = body.shoulder_half_width, body.head_radius, body.torso_height
     head = _NECK_TOP + _HEAD_RISE * hr
     yoke = 1.1 * body.upper_arm_radius
-    ends = torch.tensor([
-        [[0, -0.01, 0], [0, -_WAIST, 0]],  # upper torso
+    bottom = h if body.legs else _WAIST
+    ends = [
+        [[0, -0.01, 0], [0, -bottom, 0]],  # torso
         [[-w, 0, 0], [w, 0, 0]],  # shoulder yoke
         [[0, 0, 0], [0, _NECK_TOP, 0]],  # neck
         [[0, head, 0], [0, head, 0]],  # head
-    ], dtype=torch.float32)
-    radii = torch.tensor([[hw, hw], [yoke, yoke], [0.045, 0.042], [hr, hr]],
-                         dtype=torch.float32)
-    return ends, radii, [False, True, True, True]
+    ]
+    radii = [[hw, hw], [yoke, yoke], [0.045, 0.042], [hr, hr]]
+    caps = [False, True, True, True]
+    if body.legs:
+        ends.append([[0, -h, 0], [0, -h - _LEG_LENGTH, 0]])
+        radii.append([0.95 * hw, 0.8 * hw])
+        caps.append(False)
+    return (torch.tensor(ends, dtype=torch.float32), torch.tensor(radii, dtype=torch.float32),
+            caps)
 
 
-def _care(scale: torch.Tensor, center: torch.Tensor, body: ArmBody, yaw: float,
+def _care(scale: torch.Tensor, center: torch.Tensor, body: _Figure, yaw: float,
           pix: torch.Tensor, tau: float) -> torch.Tensor:
-    """Soft weight ``(R, G)`` of the pixels that count: all but the column below the waist."""
+    """Soft weight ``(R, G)`` of the pixels that count.
+
+    All of them with legs; without, all but the column below the waist.
+    """
+    if body.legs:
+        return torch.ones(len(scale), pix.shape[0])
     hw = _torso_half_width(body, yaw) * scale.view(-1, 1)
     u = pix[:, 0] - center[:, :1]
     v = pix[:, 1] - center[:, 1:]
@@ -624,7 +661,7 @@ def _arm_masks(pix: torch.Tensor, px: torch.Tensor, body: ArmBody, scale: torch.
     return 1.0 - (1.0 - upper) * (1.0 - fore) * (1.0 - hand)
 
 
-def _static_outside(scale: torch.Tensor, center: torch.Tensor, body: ArmBody, yaw: float,
+def _static_outside(scale: torch.Tensor, center: torch.Tensor, body: _Figure, yaw: float,
                     pix: torch.Tensor, tau: float, shrink: float = 1.0,
                     grow: float = 0.0) -> torch.Tensor:
     """``1 -`` the soft silhouette of the fixed parts, ``(R, G)``, for cameras ``(R,)``.
@@ -642,7 +679,7 @@ def _static_outside(scale: torch.Tensor, center: torch.Tensor, body: ArmBody, ya
 
 
 def _silhouette(angles: torch.Tensor, scale: torch.Tensor, center: torch.Tensor,
-                body: ArmBody, yaw: float, pix: torch.Tensor, tau: float,
+                body: _Figure, yaw: float, pix: torch.Tensor, tau: float,
                 grow: float = 0.0) -> torch.Tensor:
     """Soft silhouette of the whole model ``(R, G)`` for poses ``(R, A, J)`` and cameras."""
     outside = _static_outside(scale, center, body, yaw, pix, tau, grow=grow)
@@ -689,7 +726,7 @@ def _segmentation_score(inside: torch.Tensor, care: torch.Tensor, grid: _Grid,
     return (loglik(h_in) + loglik(h_out) - loglik(h_in + h_out)) / norm
 
 
-def _fit_score(angles: torch.Tensor, scale: torch.Tensor, center: torch.Tensor, body: ArmBody,
+def _fit_score(angles: torch.Tensor, scale: torch.Tensor, center: torch.Tensor, body: _Figure,
                yaw: float, grid: _Grid, norm: float, border_weight: float) -> torch.Tensor:
     """Silhouette score ``(R,)`` of whole-model silhouettes (poses ``(R, A, J)``).
 
@@ -719,7 +756,7 @@ class _Fit:
     objective: float
     camera: Camera
     angles: torch.Tensor  # (A, J)
-    body: ArmBody
+    body: _Figure
 
 
 class _Adam:
@@ -768,7 +805,7 @@ class _EdgeTerm:
 
 
 def _pose_search(frame: torch.Tensor, grid: _Grid, camera: Camera, poses: torch.Tensor,
-                 body: ArmBody, cfg: InitConfig, norm: float, base: float) -> _Fit:
+                 body: _Figure, cfg: InitConfig, norm: float, base: float) -> _Fit:
     """Best pose of each arm for one camera by coordinate ascent (see module docstring).
 
     ``norm`` converts summed grid-pixel log-odds to the objective's units; it is the
@@ -822,7 +859,7 @@ def _pose_search(frame: torch.Tensor, grid: _Grid, camera: Camera, poses: torch.
 
 # ------------------------------------------------------------------------ refinement
 def _gradient_steps(angles: torch.Tensor, s0: torch.Tensor, c0: torch.Tensor, grid: _Grid,
-                    body: ArmBody, yaw: float, norm: float, steps: int, lr: float,
+                    body: _Figure, yaw: float, norm: float, steps: int, lr: float,
                     fixed_camera: bool, cfg: InitConfig, base: float,
                     edge: _EdgeTerm | None = None,
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -863,7 +900,7 @@ def _scale_penalty(scale: torch.Tensor, base: float, cfg: InitConfig) -> torch.T
     return 0.5 * cfg.scale_prior_weight * z * z
 
 
-def _objective(frame: torch.Tensor, grid: _Grid, fit: _Fit, body: ArmBody, cfg: InitConfig,
+def _objective(frame: torch.Tensor, grid: _Grid, fit: _Fit, body: _Figure, cfg: InitConfig,
                norm: float, base: float) -> float:
     """Segmentation score plus weighted edge term of one fit on ``grid``."""
     cam = fit.camera
@@ -913,7 +950,7 @@ def _refine(frame: torch.Tensor, coarse: _Grid, fine: _Grid, fits: list[_Fit],
     return out
 
 
-def _agreement(grid: _Grid, fit: _Fit, body: ArmBody) -> dict[str, float]:
+def _agreement(grid: _Grid, fit: _Fit, body: _Figure) -> dict[str, float]:
     """Dice, precision and recall of the fitted silhouette against the foreground near it.
 
     The foreground is the pixels whose colour is likelier under the fitted
@@ -1025,7 +1062,7 @@ def initialize(
     )
 
 
-def _check_person(found: list[tuple[float, Camera, ArmBody]], body: ArmBody, h: int, w: int,
+def _check_person(found: list[tuple[float, Camera, _Figure]], body: ArmBody, h: int, w: int,
                   cfg: InitConfig) -> None:
     """Raise when no template placement separates any colours from the rest of the frame."""
     if not found or found[0][0] <= 0:
