@@ -138,7 +138,7 @@ class InitConfig:
     n_poses: int = 192
     edge_weight: float = 1.0
     border_weight: float = 0.0
-    scale_prior: float | None = None
+    scale_prior: float | None = 0.35
     scale_prior_weight: float = 30.0
     ascent_rounds: int = 2
     n_refine: int = 3
