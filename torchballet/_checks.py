@@ -102,8 +102,9 @@ def check_sequences(
         ShapeError: not a collection of sequences, a sequence not 2-D, or
             different ``J``.
         ConfigError: no sequences.
-        ValueRangeError: a sequence shorter than ``min_frames`` or with a NaN or
-            infinite value (names the sequence and the frame).
+        ValueRangeError: a sequence shorter than ``min_frames``, or with a NaN,
+            infinite or absurd (over :data:`MAX_RADIANS`) value (names the sequence
+            and the frame).
     """
     if isinstance(sequences, torch.Tensor) and sequences.dim() == 2:
         sequences = [sequences]
@@ -135,8 +136,19 @@ def check_sequences(
                 f"{name} has {int(x.shape[0])} frames; at least {min_frames} are needed"
             )
         check_finite(x, name, frame_dim=0)
+        big = x.abs().amax(dim=-1) > MAX_RADIANS if x.numel() else torch.zeros(0, dtype=torch.bool)
+        if bool(big.any()):
+            t = int(big.nonzero()[0, 0])
+            raise ValueRangeError(
+                f"{name} frame {t} has a joint angle of {float(x[t].abs().max()):.3g} rad; "
+                f"angles must be radians (at most {MAX_RADIANS:g} in magnitude)"
+            )
         out.append(x)
     return out
+
+
+#: Joint angles beyond this many radians are not a pose (a unit or parsing mistake).
+MAX_RADIANS = 100.0
 
 
 def check_angle_frames(angles: object, name: str = "angles") -> torch.Tensor:

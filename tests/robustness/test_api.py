@@ -130,10 +130,10 @@ def test_image_tracker_nan_frame_named() -> None:
 @pytest.mark.parametrize(
     "frames",
     [
-        pytest.param(lambda: _frames() * 255.0, id="float_0_255", marks=xfail_track),
+        pytest.param(lambda: _frames() * 255.0, id="float_0_255"),
         pytest.param(lambda: (_frames() * 255).to(torch.int32), id="int32"),
         pytest.param(lambda: (_frames() * 255).to(torch.int64), id="int64"),
-        pytest.param(lambda: _frames() - 0.5, id="negative", marks=xfail_track),
+        pytest.param(lambda: _frames() - 0.5, id="negative"),
     ],
 )
 def test_image_tracker_refuses_frames_outside_unit_range(frames: Any) -> None:
@@ -154,7 +154,6 @@ def test_image_tracker_frame_size_change_midstream() -> None:
         _image_tracker().track(frames, INIT)
 
 
-@xfail_track
 def test_image_tracker_camera_for_another_size() -> None:
     from torchballet.body import ArmBody, Camera
     from torchballet.likelihood.image import ImageLikelihood
@@ -213,10 +212,10 @@ def test_all_minus_inf_likelihood_never_nan() -> None:
     [
         0,
         -1,
-        pytest.param(2.5, marks=xfail_learn),
-        pytest.param(True, marks=xfail_learn),
-        pytest.param("3", marks=xfail_learn),
-        pytest.param(None, marks=xfail_learn),
+        2.5,
+        True,
+        "3",
+        None,
     ],
 )
 def test_sample_bad_length(n: Any) -> None:
@@ -239,9 +238,9 @@ def test_sample_lengths(n: int) -> None:
         0.0,
         -1.0,
         float("nan"),
-        pytest.param(math.inf, marks=xfail_data),
-        pytest.param("25", marks=xfail_data),
-        pytest.param(True, marks=xfail_data),
+        math.inf,
+        "25",
+        True,
     ],
 )
 def test_clip_bad_fps(fps: Any) -> None:
@@ -251,7 +250,7 @@ def test_clip_bad_fps(fps: Any) -> None:
         MotionClip(torch.zeros(5, 2, 4), fps=fps)
 
 
-@pytest.mark.parametrize("fps", [0.0, -5.0, float("nan"), pytest.param(math.inf, marks=xfail_data)])
+@pytest.mark.parametrize("fps", [0.0, -5.0, float("nan"), math.inf])
 def test_clip_bad_resample(fps: float) -> None:
     from torchballet.data import MotionClip
 
@@ -259,7 +258,6 @@ def test_clip_bad_resample(fps: float) -> None:
         MotionClip(torch.zeros(5, 2, 4), fps=25.0).resample(fps)
 
 
-@xfail_data
 def test_clip_infinite_fps_resample() -> None:
     from torchballet.data import MotionClip
 
@@ -315,7 +313,7 @@ BAD_FIT: list[tuple[str, Any, dict[str, Any]]] = [
     ("fps_nan", [_walk()], {"fps": float("nan")}),
     ("unknown_option", [_walk()], {"n_clustres": 4}),
     ("bad_clusters", [_walk()], {"n_clusters": 0}),
-    pytest.param("huge_values", [_walk(scale=1e30)], {}, marks=xfail_learn),
+    ("huge_values", [_walk(scale=1e30)], {}),
     ("fps_inf", [_walk()], {"fps": math.inf}),
 ]
 
@@ -361,7 +359,7 @@ def test_synthetic_ballet_bad_args(name: str, kw: dict[str, Any]) -> None:
         {"height": 0, "width": 64},
         {"height": -5, "width": 64},
         {"height": 48, "width": 0},
-        pytest.param({"height": 48, "width": 64, "yaw": math.inf}, marks=xfail_body),
+        {"height": 48, "width": 64, "yaw": math.inf},
         {"height": 48, "width": 64, "yaw": float("nan")},
     ],
     ids=["height_0", "height_negative", "width_0", "yaw_inf", "yaw_nan"],

@@ -106,9 +106,9 @@ BAD: list[tuple[str, Mutation]] = [
     ("free_mode_garbage", _set("free_mode", {"x": 1})),
     ("free_mode_str", _set("free_mode", "on")),
     ("sentences_not_list", _set("sentences", 7)),
-    pytest.param("energies_nan", _set("energies", [NAN]), marks=xfail_model),
+    ("energies_nan", _set("energies", [NAN])),
     pytest.param(
-        "symbol_centers_nan", _set("symbol_centers", torch.full((3, 4), NAN)), marks=xfail_model
+        "symbol_centers_nan", _set("symbol_centers", torch.full((3, 4), NAN))
     ),
 ]
 

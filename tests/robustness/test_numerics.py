@@ -10,7 +10,6 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.robustness.conftest import OWNER_TRACK
 from torchballet.errors import TorchballetError
 
 INF = math.inf
@@ -52,15 +51,12 @@ def test_resampler_valid_indices(scheme: str, pattern: str) -> None:
 
 # logsumexp of values ~1e30 (or ~-1e300 in float64) loses the log(count) term, so two
 # equal top weights both normalise to log-weight 0: the weights sum to 2, not 1.
-_PRECISION = pytest.mark.xfail(
-    strict=True, reason=f"owner: {OWNER_TRACK}: normalize_log_weights should subtract the max first"
-)
 NORMALIZE_CASES = [
     pytest.param(
         name,
         dtype,
         id=f"{name}-{str(dtype).removeprefix('torch.')}",
-        marks=[_PRECISION] if name == "huge" or (name == "tiny" and dtype == torch.float64) else [],
+
     )
     for name in sorted(PATTERNS)
     for dtype in (torch.float32, torch.float64)

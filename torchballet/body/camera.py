@@ -36,6 +36,10 @@ class Camera:
     def __post_init__(self) -> None:
         if not (self.scale > 0 and math.isfinite(self.scale)):
             raise ConfigError(f"Camera.scale must be a positive finite number, got {self.scale}")
+        if not math.isfinite(self.yaw):
+            raise ConfigError(f"Camera.yaw must be finite radians, got {self.yaw}")
+        if len(self.center) != 2 or not all(math.isfinite(c) for c in self.center):
+            raise ConfigError(f"Camera.center must be two finite pixels, got {self.center}")
 
     def rotation(
         self, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
@@ -71,6 +75,8 @@ class Camera:
         """
         if height <= 0 or width <= 0:
             raise ConfigError(f"image size must be positive, got {height}x{width}")
+        if not math.isfinite(yaw):
+            raise ConfigError(f"yaw must be finite radians, got {yaw}")
         if not 0 <= margin < 0.5:
             raise ConfigError(f"margin must be in [0, 0.5), got {margin}")
         reach = body.arm_length + body.hand_length

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,6 +17,16 @@ __all__ = ["MotionClip", "LabeledClip", "Segment"]
 #: A ground-truth or predicted segment: ``(start, end, label)``, frames
 #: ``start <= t < end`` (end exclusive).
 Segment = tuple[int, int, str]
+
+
+def _check_fps(fps: object, what: str) -> float:
+    """A positive finite frame rate as float, else a :class:`ConfigError`."""
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real):
+        raise ConfigError(f"{what} must be a number, got {type(fps).__name__}")
+    value = float(fps)
+    if not (value > 0 and math.isfinite(value)):
+        raise ConfigError(f"{what} must be positive and finite, got {fps}")
+    return value
 
 
 @dataclass
@@ -37,8 +49,7 @@ class MotionClip:
 
     def __post_init__(self) -> None:
         check_shape(self.angles, ("T", 2, 4), f"{self.name}.angles")
-        if not self.fps > 0:
-            raise ConfigError(f"{self.name}: fps must be positive, got {self.fps}")
+        self.fps = _check_fps(self.fps, f"{self.name}: fps")
 
     @property
     def n_frames(self) -> int:
@@ -51,8 +62,7 @@ class MotionClip:
         Frame ``i`` of the result is at time ``i / fps``; the last frame is at or
         before the original clip's last time.
         """
-        if not fps > 0:
-            raise ConfigError(f"fps must be positive, got {fps}")
+        fps = _check_fps(fps, "fps")
         check_finite(self.angles, f"{self.name}.angles", frame_dim=0)
         t_old = self.n_frames
         duration = (t_old - 1) / self.fps

@@ -477,8 +477,8 @@ class MotionModel:
         Raises:
             ValueRangeError: when ``n_frames < 1``.
         """
-        if n_frames < 1:
-            raise ValueRangeError(f"n_frames must be >= 1, got {n_frames}")
+        if isinstance(n_frames, bool) or not isinstance(n_frames, int) or n_frames < 1:
+            raise ValueRangeError(f"n_frames must be an int >= 1, got {n_frames!r}")
         gen = generator if generator is not None else torch.Generator().manual_seed(0)
         j = self.n_joints
         pieces: list[torch.Tensor] = []

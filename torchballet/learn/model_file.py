@@ -9,6 +9,7 @@ its :class:`~torchballet.errors.ParseError`.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -183,6 +184,8 @@ def model_from_dict(d: object, source: str = "<dict>") -> MotionModel:
     centers = r.get("symbol_centers")
     if centers is not None:
         centers = r.tensor("symbol_centers")
+        if not bool(torch.isfinite(centers).all()):
+            raise r.fail("symbol_centers", "must be finite (found NaN or inf)")
     training = TrainingReport(
         segments=_segments(r),
         sentences=r.texts("sentences"),
@@ -250,6 +253,8 @@ def _numbers(r: _Reader, key: str) -> list[float]:
     out = r.items(key)
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in out):
         raise r.fail(key, "must be a list of numbers")
+    if not all(math.isfinite(v) for v in out):
+        raise r.fail(key, "must be finite numbers (found NaN or inf)")
     return [float(v) for v in out]
 
 

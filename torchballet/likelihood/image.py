@@ -31,7 +31,7 @@ from torchballet._checks import check_finite, check_shape
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.body.projection import LimbProjection, project_limbs, torso_lines
-from torchballet.errors import ConfigError, NotFittedError, ShapeError
+from torchballet.errors import ConfigError, NotFittedError, ShapeError, ValueRangeError
 from torchballet.likelihood.background import (
     BackgroundModel,
     background_log_density,
@@ -590,6 +590,23 @@ class ImageLikelihood(MeasurementModel):
                             radius_scale=scale)
         return (~near).to(torch.float32), inside
 
+    def _check_frames(self, frames: torch.Tensor) -> None:
+        """Frames in ``[0, 1]`` and a camera whose centre lies inside them."""
+        if frames.is_floating_point() and frames.numel():
+            lo, hi = float(frames.amin()), float(frames.amax())
+            if lo < -1e-6 or hi > 1.0 + 1e-6:
+                raise ValueRangeError(
+                    f"frames must be RGB in [0, 1] (or uint8 0-255), got values in "
+                    f"[{lo:.3g}, {hi:.3g}]"
+                )
+        h, w = int(frames.shape[-2]), int(frames.shape[-1])
+        cx, cy = self.camera.center
+        if not (0 <= cx <= w and 0 <= cy <= h):
+            raise ValueRangeError(
+                f"the camera's centre ({cx:.1f}, {cy:.1f}) px lies outside the {w}x{h} "
+                f"frames: a camera made for another image size?"
+            )
+
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
             raise ShapeError(
@@ -668,6 +685,7 @@ class ImageLikelihood(MeasurementModel):
         """
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
+        self._check_frames(frames)
         features = self._features(frames)
         edges, segments, weight = self._segments(frames)
         log_ratio = prob = None

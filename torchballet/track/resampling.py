@@ -45,11 +45,14 @@ def normalize_log_weights(log_weights: torch.Tensor) -> torch.Tensor:
         normalised log-weights with shape :math:`(B, P)`, never NaN.
     """
     lw = torch.nan_to_num(log_weights, nan=-math.inf, posinf=-math.inf, neginf=-math.inf)
-    lse = torch.logsumexp(lw, dim=-1, keepdim=True)
-    dead = ~torch.isfinite(lse)
+    # Shift by the row maximum first: at magnitudes like 1e30 ``lw - logsumexp(lw)``
+    # loses every digit that tells the weights apart.
+    top = lw.amax(dim=-1, keepdim=True)
+    dead = ~torch.isfinite(top)
+    shifted = lw - torch.where(dead, torch.zeros_like(top), top)
+    lse = torch.logsumexp(shifted, dim=-1, keepdim=True)
     uniform = torch.full_like(lw, -math.log(lw.shape[-1]))
-    safe = torch.where(dead, torch.zeros_like(lse), lse)
-    return torch.where(dead, uniform, lw - safe)
+    return torch.where(dead, uniform, shifted - lse)
 
 
 def effective_sample_size(log_weights: torch.Tensor) -> torch.Tensor:

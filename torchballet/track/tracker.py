@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from torchballet._checks import as_float_tensor, check_finite
+from torchballet._checks import MAX_RADIANS, as_float_tensor, check_finite
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel
 from torchballet.track.constant_velocity import ConstantVelocityConfig, ConstantVelocityDynamics
@@ -93,9 +93,6 @@ def _frame_source(video: Any, ndim: int) -> tuple[Iterator[torch.Tensor], int | 
         f"got {type(video).__name__}"
     )
 
-
-#: Joint angles beyond this many radians are not a pose (a unit or parsing mistake).
-_MAX_RADIANS = 100.0
 
 
 class Tracker:
@@ -203,10 +200,10 @@ class Tracker:
             )
         check_finite(init, "init_angles")
         big = float(init.abs().max()) if init.numel() else 0.0
-        if big > _MAX_RADIANS:
+        if big > MAX_RADIANS:
             raise ValueRangeError(
                 f"init_angles must be radians; got a value of magnitude {big:.3g} "
-                f"(more than {_MAX_RADIANS:g} rad: degrees, or a parsing mistake?)"
+                f"(more than {MAX_RADIANS:g} rad: degrees, or a parsing mistake?)"
             )
         return init
 
