@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -265,3 +266,17 @@ def test_track_many_unreachable_scheduler(inputs, tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="scheduler"):
         track_many(videos[:1], model, init=init, out_dir=tmp_path / "o",
                    scheduler="tcp://127.0.0.1:1", options=OPTS)
+
+
+def test_local_cluster_workers_wait_passively():
+    """OpenMP's wait policy reaches the spawned workers; this process's environment is kept."""
+    from torchballet.track import many
+
+    before = dict(os.environ)
+    with many._client(None, 1, 1) as c:
+        policy = c.run(os.getenv, "OMP_WAIT_POLICY")
+        threads = c.run(torch.get_num_threads)
+    expected = os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
+    assert list(policy.values()) == [expected]
+    assert list(threads.values()) == [1]
+    assert dict(os.environ) == before

@@ -78,6 +78,8 @@ def _dense(
     shape: Sequence[int],
     generator: Generators,
 ) -> torch.Tensor:
+    if generator is None or isinstance(generator, torch.Generator):  # the common case
+        return draw(tuple(shape), generator)
     shp = tuple(int(s) for s in shape)
     if not is_per_video(generator):
         return draw(shp, first_generator(generator))

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import torch
 
-from torchballet._threads import available_cores, default_threads, worker_environ
+from torchballet._threads import available_cores, default_threads, passive_wait, worker_environ
 from torchballet.errors import ConfigError, ParseError, TorchballetError
 from torchballet.track.many_task import Job, TrackOptions, one_line, run_job, write_json_atomic
 
@@ -282,17 +282,36 @@ def _client(scheduler: Any, workers: int, threads: int | None) -> Iterator[Any]:
         with client:
             yield client
         return
-    env = worker_environ()
+    import dask
+
+    # OpenMP reads its wait policy when torch loads, which in a spawned worker is
+    # before the Nanny's ``env`` applies: it must be in the environment at spawn.
+    # Dask writes these variables into this process's environment to pass them on;
+    # it is put back as it was once the workers are up.
+    spawn = worker_environ()
     if threads is not None:
-        env["OMP_NUM_THREADS"] = str(threads)
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",  # a free port (None would still take 8787 for its routes)
-        silence_logs=logging.ERROR,
-        env=env,
-    )
+        spawn["OMP_NUM_THREADS"] = str(threads)
+    config: dict[str, str | None] = {
+        f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in spawn.items()
+    }
+    # Dask's default MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold:
+    # every large tensor is then mapped and unmapped afresh, and tracking ran about
+    # 1.7x slower (benchmarks/bench_many.py, docs/results/speed.md).
+    config["distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"] = None
+    saved = dict(os.environ)
+    try:
+        with dask.config.set(config):
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",  # a free port (None still takes 8787 for its routes)
+                silence_logs=logging.ERROR,
+            )
+    finally:
+        for key in set(os.environ) - set(saved):
+            del os.environ[key]
+        os.environ.update(saved)
     with cluster, Client(cluster) as client:
         yield client
 
@@ -354,8 +373,6 @@ def track_many(
     bad_threads = isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     if threads is not None and bad_threads:
         raise ConfigError(f"threads must be a positive int, got {threads!r}")
-    if threads is None and scheduler is None:
-        threads = default_threads(n_workers, passive=True)  # the workers wait passively
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"out_dir {out} exists and is not a folder")
@@ -412,7 +429,7 @@ def track_many(
     bar = _Progress(len(vids), len(vids) - len(jobs), show)
     try:
         if jobs:
-            run_jobs(jobs, mdl, scheduler, n_workers, threads, bar, outcomes)
+            _run_all(jobs, mdl, scheduler, n_workers, threads, bar, outcomes)
     finally:
         bar.close()
     final = [o for o in outcomes if o is not None]
@@ -421,7 +438,7 @@ def track_many(
     return final
 
 
-def run_jobs(
+def _run_all(
     jobs: list[Job],
     model: MotionModel,
     scheduler: Any,
@@ -432,7 +449,13 @@ def run_jobs(
 ) -> None:
     from distributed import as_completed
 
-    with _client(scheduler, min(workers, len(jobs)), threads) as client:
+    n_workers = min(workers, len(jobs))
+    if threads is None and scheduler is None:
+        # Each local worker's share of the cores: they wait passively unless this
+        # process's environment says otherwise (worker_environ).
+        threads = default_threads(n_workers, passive=passive_wait(worker_environ()))
+        jobs = [dataclasses.replace(j, threads=threads) for j in jobs]
+    with _client(scheduler, n_workers, threads) as client:
         topic = jobs[0].topic
         if bar.frames is not None and topic is not None:
             client.subscribe_topic(topic, bar.event)
