@@ -17,8 +17,10 @@ are held in one frame, without user input:
 4. **Refinement.** Gradient steps on the angles and the camera (a soft silhouette is
    differentiable in both), then on the angles with the edge term at the final camera.
 
-The score is the Dice overlap of the fitted silhouette and the foreground near it, in
-``[0, 1]``; a fit below ``InitConfig.min_score`` is flagged ``low_score``.
+The score, in ``[0, 1]``, is the Dice overlap of the fitted silhouette and the
+foreground near it times how strongly its colours stand out (the segmentation score
+per unit of body area against ``InitConfig.contrast_level``); a fit below
+``InitConfig.min_score`` is flagged ``low_score``.
 :func:`initialize_from_keypoints` turns clicked or detected 2-D shoulder, elbow and
 wrist pixels into angles and a camera by a differentiable inverse-kinematics fit.
 """
@@ -116,6 +118,9 @@ class InitConfig:
         refine_steps: gradient steps of each refinement phase.
         learning_rate: Adam step on the angles (radians); the camera steps are scaled.
         min_score: scores below this are flagged ``low_score``.
+        contrast_level: segmentation score per unit of body area (nats per 0.01 m^2
+            at the default framing's scale) above which the colour contrast counts
+            fully in the score; below, the score falls in proportion.
         min_size: smallest frame side accepted, pixels.
         min_contrast: smallest standard deviation of a frame's pixel values accepted.
         min_person_area: smallest share of the frame the dancer's template may cover.
@@ -145,6 +150,7 @@ class InitConfig:
     refine_steps: int = 40
     learning_rate: float = 0.03
     min_score: float = 0.5
+    contrast_level: float = 80.0
     min_size: int = 32
     min_contrast: float = 0.01
     min_person_area: float = 0.003
@@ -900,20 +906,24 @@ def _scale_penalty(scale: torch.Tensor, base: float, cfg: InitConfig) -> torch.T
     return 0.5 * cfg.scale_prior_weight * z * z
 
 
-def _objective(frame: torch.Tensor, grid: _Grid, fit: _Fit, body: _Figure, cfg: InitConfig,
-               norm: float, base: float) -> float:
-    """Segmentation score plus weighted edge term of one fit on ``grid``."""
+def _objective_terms(frame: torch.Tensor, grid: _Grid, fit: _Fit, body: _Figure,
+                     cfg: InitConfig, norm: float, base: float) -> dict[str, float]:
+    """The objective of one fit on ``grid`` and its parts (segmentation, edge, prior)."""
     cam = fit.camera
     with torch.no_grad():
-        sil = _silhouette(fit.angles[None], torch.tensor([cam.scale]),
-                          torch.tensor([cam.center], dtype=torch.float32), body, cam.yaw,
-                          grid.points(), 0.5 * grid.f)
-        del sil
         seg = float(_fit_score(fit.angles[None], torch.tensor([cam.scale]),
                                torch.tensor([cam.center], dtype=torch.float32), body,
                                cam.yaw, grid, norm, cfg.border_weight)[0])
         edge = float(_EdgeTerm(frame, body, cam, cfg)(fit.angles[None]).sum())
-    return seg + cfg.edge_weight * edge - float(_scale_penalty(torch.tensor(cam.scale), base, cfg))
+    prior = float(_scale_penalty(torch.tensor(cam.scale), base, cfg))
+    return {"objective": seg + cfg.edge_weight * edge - prior, "segmentation": seg,
+            "edge": edge, "scale_penalty": prior}
+
+
+def _objective(frame: torch.Tensor, grid: _Grid, fit: _Fit, body: _Figure, cfg: InitConfig,
+               norm: float, base: float) -> float:
+    """Segmentation score plus weighted edge term, less the scale prior, of one fit."""
+    return _objective_terms(frame, grid, fit, body, cfg, norm, base)["objective"]
 
 
 def _refine(frame: torch.Tensor, coarse: _Grid, fine: _Grid, fits: list[_Fit],
@@ -1049,8 +1059,16 @@ def initialize(
         best = _refine(x, grid, fine, fits, cfg, camera is not None, base)
     terms = _agreement(grid, best, best.body)
     terms["torso_width"] = best.body.torso_half_width / body.torso_half_width
-    terms["objective"] = best.objective
-    score = terms["dice"]
+    fine_grid = _Grid(logit, x, cfg.refine_grid_size)
+    terms.update(_objective_terms(x, fine_grid, best, best.body, cfg,
+                                  (0.1 * base / fine_grid.f) ** 2, base))
+    terms["edge_support"] = math.exp(terms["edge"] / 8.0)  # geometric mean over 8 lines
+    terms["segmentation_per_area"] = terms["segmentation"] * (base / best.camera.scale) ** 2
+    # Dice of silhouette and foreground, times how strongly the silhouette's colours
+    # stand out per unit of body area (background-only renders reach about half of
+    # the contrast level, dancers in synthetic and real video exceed it).
+    contrast = min(1.0, max(0.0, terms["segmentation_per_area"] / cfg.contrast_level))
+    score = terms["dice"] * contrast
     return Initialization(
         angles=best.angles.detach().clone(),
         camera=best.camera,
@@ -1118,6 +1136,9 @@ def initialize_from_keypoints(
         camera: a known camera (then only the angles are fitted).
         steps: Adam steps of each phase.
         min_score: scores below this are flagged ``low_score``.
+        contrast_level: segmentation score per unit of body area (nats per 0.01 m^2
+            at the default framing's scale) above which the colour contrast counts
+            fully in the score; below, the score falls in proportion.
 
     Returns:
         the :class:`Initialization`; its score is ``1 - rms error / (10% of the arm
