@@ -5,7 +5,6 @@ import math
 import pytest
 import torch
 
-from torchballet.body.kinematics import forward_kinematics
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import (
@@ -14,7 +13,6 @@ from torchballet.likelihood.angles import (
     angle_log_likelihood,
     angle_residual,
     euler_alias,
-    wrap_angle,
 )
 from torchballet.track.tracker import Tracker
 
@@ -119,16 +117,6 @@ def test_per_arm_terms_sum_to_total() -> None:
 # --- periodicity: wrapped residuals, the Euler alias, the branch-consistent mean ---
 
 
-def test_wrap_angle_range_and_identity() -> None:
-    x = torch.linspace(-20, 20, 401, dtype=torch.float64)
-    w = wrap_angle(x)
-    assert bool((w > -math.pi).all()) and bool((w <= math.pi).all())
-    k = (x - w) / (2 * math.pi)
-    assert torch.allclose(k, k.round(), atol=1e-9)
-    assert wrap_angle(torch.tensor(-math.pi, dtype=torch.float64)) == pytest.approx(math.pi)
-    assert torch.isnan(wrap_angle(torch.tensor(float("nan"))))
-
-
 def test_observation_a_turn_away_scores_the_same(seed: int) -> None:
     # CMU tracks are continuous and leave (-pi, pi]; a full turn is the same pose
     g = torch.Generator().manual_seed(seed)
@@ -142,16 +130,6 @@ def test_observation_a_turn_away_scores_the_same(seed: int) -> None:
     assert torch.allclose(ll, ll_turned, atol=1e-3)
     plain = AngleLikelihood(0.1, wrap=False).log_likelihood(angles, obs + 2 * math.pi * turns)
     assert bool((plain[0] < ll[0] - 100).all())  # the old behaviour: a turn = far away
-
-
-def test_euler_alias_is_the_same_pose(seed: int) -> None:
-    g = torch.Generator().manual_seed(seed)
-    angles = 6 * (torch.rand(50, 2, 4, generator=g) - 0.5)
-    alias = euler_alias(angles)
-    assert torch.allclose(forward_kinematics(angles), forward_kinematics(alias), atol=1e-5)
-    # the alias of the alias is the original pose, modulo full turns
-    assert angle_residual(euler_alias(alias), angles).abs().max() < 1e-5
-    assert torch.equal(alias[..., 3], angles[..., 3])  # the elbow has one representation
 
 
 def test_euler_alias_likelihood_scores_the_alias_as_the_observation(seed: int) -> None:

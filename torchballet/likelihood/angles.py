@@ -13,6 +13,8 @@ particle one turn away from the observation is the same pose. The shoulder's
 through gimbal lock (``|ry| = pi / 2``) continues on that other branch, where a
 model learned from other trials has few particles. ``euler_alias=True`` scores a
 particle against the nearer of the two representations of the observation.
+(:func:`wrap_angle` and :func:`euler_alias` live in :mod:`torchballet.body.angles`
+and are re-exported here.)
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import math
 import torch
 
 from torchballet._checks import as_float_tensor, check_shape
+from torchballet.body.angles import euler_alias, wrap_angle
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.track.contracts import MeasurementModel
 
@@ -33,45 +36,6 @@ __all__ = [
     "euler_alias",
     "wrap_angle",
 ]
-
-
-def wrap_angle(x: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped into ``(-pi, pi]`` (NaN stays NaN).
-
-    Args:
-        x: radians, any shape.
-
-    Returns:
-        ``x - 2 pi n`` in ``(-pi, pi]``, same shape; the gradient is 1.
-
-    Example:
-        >>> [round(v, 4) for v in wrap_angle(torch.tensor([4.0, -math.pi, -7.0])).tolist()]
-        [-2.2832, 3.1416, -0.7168]
-    """
-    return math.pi - torch.remainder(math.pi - x, 2 * math.pi)
-
-
-def euler_alias(angles: torch.Tensor) -> torch.Tensor:
-    """The other Euler representation of each shoulder rotation.
-
-    ``Rz(z + pi) Ry(pi - y) Rx(x + pi) = Rz(z) Ry(y) Rx(x)``; for the mirrored left
-    arm ``(x, -y, -z)`` the same map holds modulo ``2 pi``. The elbow is unchanged.
-
-    Args:
-        angles: radians :math:`(..., J=4)` per arm ``[rx, ry, rz, elbow]``.
-
-    Returns:
-        :math:`(..., J)` angles of the same poses (shoulder x, z wrapped to ``(-pi, pi]``).
-
-    Example:
-        >>> euler_alias(torch.zeros(2, 4))[0].tolist()
-        [3.1415927410125732, 3.1415927410125732, 3.1415927410125732, 0.0]
-    """
-    check_shape(angles, ("...", 4), "angles")
-    x, y, z, e = angles.unbind(-1)
-    return torch.stack(
-        [wrap_angle(x + math.pi), wrap_angle(math.pi - y), wrap_angle(z + math.pi), e], -1
-    )
 
 
 def _residual(

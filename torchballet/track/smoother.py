@@ -35,22 +35,32 @@ Which smoother, and why (measured in ``docs/results/smoothing.md``):
 
 Only the contracts are used: ``dynamics.angles``, ``log_weight_correction``,
 ``primitive_probs`` and ``free_probs``; any dynamics and any measurement model work.
+
+The pseudo-observations are made in :mod:`torchballet.track.pseudo_observations`, the
+Gaussian pass is :mod:`torchballet.track.rts`; this module holds the configuration,
+the two-filter re-weighting of the particles and :class:`SmoothResult` (and
+re-exports the public names of the other two).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import torch
 
-from torchballet.errors import ConfigError, ShapeError
+from torchballet.body.angles import wrap_angle
+from torchballet.errors import ConfigError
 from torchballet.track.contracts import DynamicsModel
-from torchballet.track.filter import StepResult
+from torchballet.track.pseudo_observations import (
+    history_log_likelihoods,
+    likelihood_information,
+    unwrap_information,
+)
 from torchballet.track.resampling import normalize_log_weights
 from torchballet.track.result import TrackResult
+from torchballet.track.rts import GaussianTrack, rts_smooth
 
 #: Particle rows (blocks x frames x particles) per chunk of the quadratic fits.
 _CHUNK_ROWS = 1 << 18
@@ -118,24 +128,6 @@ def _values(v: object) -> tuple[object, ...]:
     return (v,)
 
 
-class GaussianTrack(NamedTuple):
-    """Output of :func:`rts_smooth` for ``N`` independent blocks of ``D`` angles.
-
-    Attributes:
-        mean: smoothed angles :math:`(N, T, D)`.
-        cov: their covariance :math:`(N, T, D, D)`.
-        velocity: smoothed angular velocity, radians per second, :math:`(N, T, D)`.
-        filtered_mean: forward-filtered angles :math:`(N, T, D)`.
-        filtered_cov: their covariance :math:`(N, T, D, D)`.
-    """
-
-    mean: torch.Tensor
-    cov: torch.Tensor
-    velocity: torch.Tensor
-    filtered_mean: torch.Tensor
-    filtered_cov: torch.Tensor
-
-
 @dataclass
 class SmoothResult:
     """The smoothed posterior of ``B`` sequences of ``T`` frames.
@@ -173,369 +165,6 @@ class SmoothResult:
         return int(self.angles.shape[1])
 
 
-# --------------------------------------------------------------------------- pseudo-observations
-
-
-def _wrap(x: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped into ``(-pi, pi]`` (the likelihood module's ``wrap_angle``)."""
-    from torchballet.likelihood.angles import wrap_angle  # lazy: likelihood imports track
-
-    return wrap_angle(x)
-
-
-def _unwrap_information(
-    precision: torch.Tensor, information: torch.Tensor, informative: torch.Tensor
-) -> torch.Tensor:
-    """Shift each frame's pseudo-observation by whole turns onto the previous one's branch.
-
-    Each joint's mode is moved by a multiple of ``2 pi`` to lie within half a turn of
-    the last informative frame's mode, so the Gaussian smoother sees one continuous
-    track even where the filter's particles changed branch (same poses).
-
-    Args:
-        precision: :math:`(N, T, D, D)`.
-        information: :math:`(N, T, D)`.
-        informative: bool :math:`(N, T)`.
-
-    Returns:
-        the information vectors :math:`(N, T, D)` of the shifted modes.
-    """
-    n, t_len, d = information.shape
-    out = information.clone()
-    prev = torch.zeros(n, d, dtype=information.dtype)
-    seen = torch.zeros(n, dtype=torch.bool)
-    eye = torch.eye(d, dtype=information.dtype)
-    for t in range(t_len):
-        ok = informative[:, t]
-        if not bool(ok.any()):
-            continue
-        # Blocks without information get the identity (their shift is multiplied by 0).
-        lam = torch.where(ok.view(n, 1, 1), precision[:, t], eye)
-        # The mode on the curved directions (a pseudo-inverse through a tiny ridge).
-        scale = lam.diagonal(dim1=1, dim2=2).amax(-1).view(n, 1, 1)
-        mode = torch.linalg.solve(lam + 1e-12 * scale * eye, information[:, t].unsqueeze(-1))
-        mode = mode.squeeze(-1)
-        turns = torch.where(
-            (seen & ok).unsqueeze(-1),
-            torch.round((prev - mode) / (2 * math.pi)),
-            torch.zeros_like(mode),
-        )
-        shift = 2 * math.pi * turns
-        out[:, t] = information[:, t] + (precision[:, t] @ shift.unsqueeze(-1)).squeeze(-1)
-        prev = torch.where(ok.unsqueeze(-1), mode + shift, prev)
-        seen = seen | ok
-    return out
-
-
-def _quadratic_features(z: torch.Tensor) -> torch.Tensor:
-    """``[1, z_d, z_d z_e (d <= e)]`` of :math:`(N, P, D)` -> :math:`(N, P, F)`."""
-    d = z.shape[-1]
-    iu = torch.triu_indices(d, d)
-    quad = z[..., iu[0]] * z[..., iu[1]]
-    return torch.cat([torch.ones_like(z[..., :1]), z, quad], dim=-1)
-
-
-def _weighted_quadratic_fit(z: torch.Tensor, y: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Least-squares coefficients :math:`(N, F)` of ``y ~ [1, z, z z]`` over rows with ``w = 1``."""
-    phi = _quadratic_features(z) * w.unsqueeze(-1)  # rows of excluded particles zeroed
-    n_feat = phi.shape[-1]
-    gram = phi.transpose(1, 2) @ phi
-    ridge = 1e-9 * gram.diagonal(dim1=1, dim2=2).mean(-1).clamp_min(1e-12)
-    gram = gram + ridge.view(-1, 1, 1) * torch.eye(n_feat, dtype=z.dtype)
-    return torch.linalg.solve(gram, (phi * (y * w).unsqueeze(-1)).sum(1))
-
-
-def likelihood_information(
-    angles: torch.Tensor,
-    log_likelihood: torch.Tensor,
-    *,
-    max_precision: float = 1e6,
-    fit_range: float = 20.0,
-    wrap: bool = True,
-    max_misfit: float = 0.05,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """A Gaussian pseudo-observation from log-likelihood values at particles.
-
-    Fits ``l(x) ~ c + eta^T x - x^T Lambda x / 2`` by least squares, locally around
-    the best particle: over the half of the particles nearest to it in angle space
-    (a wrapped likelihood scores a particle a turn away like a near one; those must
-    not bend the fit), of those the ones within ``fit_range`` nats of the best (at
-    least twice as many as the fit has coefficients), then once more without the
-    points the first fit explains worst (beyond three robust standard deviations).
-    This is exact where ``l`` is quadratic, as a Gaussian angle likelihood is near
-    its observation, and a local (Laplace-type) approximation elsewhere. ``Lambda``
-    is then projected onto eigenvalues in ``[0, max_precision]``, the directions
-    without curvature carrying no information. Blocks whose values are flat carry
-    none at all, and neither do blocks the quadratic does not describe (the
-    unexplained share of the values' spread above ``max_misfit``: typically a filter
-    whose particles are all far from the observation, where a wrapped likelihood is
-    not quadratic): a wrong pseudo-observation would be worse than none.
-
-    Args:
-        angles: particle angles :math:`(N, P, D)` (``N`` independent blocks).
-        log_likelihood: their log-likelihoods up to a constant per block,
-            :math:`(N, P)`; ``-inf`` (and NaN) are left out.
-        max_precision: largest eigenvalue of ``Lambda`` (``1 / min_std^2``).
-        fit_range: nats below the best particle that still enter the fit.
-        wrap: the angles are periodic: fit on the best particle's branch (the
-            returned mode lies within half a turn of the best particle).
-        max_misfit: largest ``sqrt(residual / total sum of squares)`` of an
-            informative fit.
-
-    Returns:
-        ``(Lambda (N, D, D), eta (N, D), informative (N,) bool)``, float64.
-
-    Example:
-        >>> x = torch.randn(1, 64, 2, dtype=torch.float64)
-        >>> lam, eta, ok = likelihood_information(x, -0.5 * ((x - 1.0) ** 2).sum(-1) / 0.01)
-        >>> [round(v, 3) for v in torch.linalg.solve(lam[0], eta[0]).tolist()]
-        [1.0, 1.0]
-    """
-    if angles.dim() != 3 or log_likelihood.shape != angles.shape[:2]:
-        raise ShapeError(
-            f"angles must be (N, P, D) and log_likelihood (N, P), got {tuple(angles.shape)} "
-            f"and {tuple(log_likelihood.shape)}"
-        )
-    x = angles.to(torch.float64)
-    ll = torch.nan_to_num(
-        log_likelihood.to(torch.float64), nan=-math.inf, posinf=-math.inf, neginf=-math.inf
-    )
-    n, p, d = x.shape
-    n_feat = 1 + d + d * (d + 1) // 2
-    finite = torch.isfinite(ll)  # (N, P)
-    # 1. The half of the particles nearest the best one (at least 2 F of them), each
-    # taken on the best one's branch (a joint angle a turn away is the same pose).
-    best_i = ll.argmax(-1)
-    best_x = torch.gather(x, 1, best_i.view(n, 1, 1).expand(n, 1, d))
-    if wrap:
-        x = best_x + _wrap(x - best_x)
-    dist = ((x - best_x) ** 2).sum(-1).masked_fill(~finite, math.inf)
-    m = min(p, max(2 * n_feat, p // 2))
-    near = torch.zeros_like(finite).scatter_(1, torch.topk(dist, m, largest=False).indices, True)
-    near &= finite
-    # 2. Of those, the ones within fit_range nats of the best (at least 2 F).
-    ll_near = ll.masked_fill(~near, -math.inf)
-    k = min(m, 2 * n_feat)
-    kth = torch.topk(ll_near, k, dim=-1).values[:, -1:]
-    best = ll_near.amax(-1, keepdim=True)
-    ok = near & (ll_near >= torch.minimum(best - fit_range, kth))
-    w = ok.to(x.dtype)
-    count = w.sum(-1).clamp_min(1).unsqueeze(-1)  # (N, 1)
-    # Centre and scale the particles for a well-conditioned fit.
-    c = (x * w.unsqueeze(-1)).sum(1) / count
-    var = (((x - c.unsqueeze(1)) ** 2) * w.unsqueeze(-1)).sum(1) / count
-    s = var.sqrt().clamp_min(1e-9)  # (N, D)
-    z = (x - c.unsqueeze(1)) / s.unsqueeze(1)
-    safe = torch.where(ok, ll, torch.zeros_like(ll))
-    y = torch.where(ok, safe - (safe * w).sum(-1, keepdim=True) / count, torch.zeros_like(ll))
-    spread = y.abs().amax(-1)  # (N,)
-    beta = _weighted_quadratic_fit(z, y, w)
-    # 3. Refit without the points explained worst (a likelihood that is not quadratic).
-    resid = ((_quadratic_features(z) * beta.unsqueeze(1)).sum(-1) - y).abs()
-    big = torch.finfo(x.dtype).max
-    med = resid.masked_fill(~ok, big).nanquantile(0.5, dim=-1, keepdim=True)
-    med = torch.where(med >= big, torch.zeros_like(med), med)
-    tol = 3.0 * 1.4826 * med + 1e-6 * (1.0 + spread.unsqueeze(-1))
-    ok2 = ok & (resid <= tol)
-    refit = (ok2.sum(-1) >= n_feat) & (ok2 != ok).any(-1)
-    if bool(refit.any()):
-        beta2 = _weighted_quadratic_fit(z, y, ok2.to(x.dtype))
-        beta = torch.where(refit.unsqueeze(-1), beta2, beta)
-        ok = torch.where(refit.unsqueeze(-1), ok2, ok)
-    count_fit = ok.sum(-1)
-    # How much of the values' spread the quadratic leaves unexplained.
-    fitted = ok.to(x.dtype)
-    resid = (_quadratic_features(z) * beta.unsqueeze(1)).sum(-1) - y
-    rss = (resid**2 * fitted).sum(-1)
-    yc = y - (y * fitted).sum(-1, keepdim=True) / fitted.sum(-1, keepdim=True).clamp_min(1)
-    tss = (yc**2 * fitted).sum(-1).clamp_min(1e-300)
-    misfit = (rss / tss).sqrt()
-    grad = beta[:, 1 : 1 + d]  # in z units
-    iu = torch.triu_indices(d, d)
-    h = torch.zeros(n, d, d, dtype=x.dtype)
-    h[:, iu[0], iu[1]] = beta[:, 1 + d :]
-    h = -(h + h.transpose(1, 2))  # l = ... - z^T H z / 2
-    inv_s = 1.0 / s
-    lam = h * inv_s.unsqueeze(-1) * inv_s.unsqueeze(-2)
-    eta = grad * inv_s + (lam @ c.unsqueeze(-1)).squeeze(-1)
-    # Keep the curved directions only: Lambda = U diag(l) U^T, l in [0, max].
-    lam = 0.5 * (lam + lam.transpose(1, 2))
-    evals, evecs = torch.linalg.eigh(lam)
-    scale = evals.abs().amax(-1, keepdim=True).clamp_min(1e-300)
-    keep = evals > 1e-9 * scale
-    proj = (evecs.transpose(1, 2) @ eta.unsqueeze(-1)).squeeze(-1)  # (N, D)
-    mode = torch.where(keep, proj / evals.clamp_min(1e-300), torch.zeros_like(evals))
-    clipped = torch.where(keep, evals.clamp(max=max_precision), torch.zeros_like(evals))
-    lam = evecs @ torch.diag_embed(clipped) @ evecs.transpose(1, 2)
-    eta = (evecs @ (clipped * mode).unsqueeze(-1)).squeeze(-1)
-    informative = (count_fit >= n_feat) & (spread > 1e-9) & keep.any(-1) & (misfit <= max_misfit)
-    zero = ~informative
-    lam = lam.masked_fill(zero.view(n, 1, 1), 0.0)
-    eta = eta.masked_fill(zero.view(n, 1), 0.0)
-    return lam, eta, informative
-
-
-# --------------------------------------------------------------------------- Gaussian smoother
-
-
-def rts_smooth(
-    precision: torch.Tensor,
-    information: torch.Tensor,
-    init_mean: torch.Tensor,
-    *,
-    dt: float,
-    accel_std: float | Sequence[float],
-    init_std: float,
-    init_velocity_std: float,
-    velocity_damping: float | Sequence[float] = 0.0,
-    position_std: float | Sequence[float] = 0.0,
-) -> GaussianTrack:
-    """Rauch-Tung-Striebel smoothing of a (damped) integrated random walk.
-
-    State per block: angles ``x`` and velocities ``v`` (per second),
-    ``x' = x + dt v + e``, ``v' = rho v + u`` with ``rho = exp(-velocity_damping dt)``
-    and the white-noise-acceleration covariance ``q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``,
-    ``q = accel_std^2``, plus ``position_std^2 dt`` on the angles, for each of the
-    ``D`` angles. Frame ``t`` adds ``eta_t^T x - x^T Lambda_t x / 2`` to the log-density
-    (information form, so ``Lambda_t = 0`` is a frame without observation).
-
-    Args:
-        precision: :math:`(N, T, D, D)` positive semi-definite ``Lambda_t``.
-        information: :math:`(N, T, D)` ``eta_t``.
-        init_mean: prior mean of the first frame's angles :math:`(N, D)`.
-        dt: seconds per frame.
-        accel_std: see :class:`SmootherConfig`; one value, or one per angle of a
-            block (or per joint, repeated over the arms of a block).
-        init_std: prior standard deviation of the first angles.
-        init_velocity_std: prior standard deviation of the first velocities.
-        velocity_damping: see :class:`SmootherConfig` (one value or per angle).
-        position_std: see :class:`SmootherConfig` (one value or per angle).
-
-    Returns:
-        the :class:`GaussianTrack` (float64).
-
-    Example:
-        >>> lam = torch.eye(1, dtype=torch.float64).expand(1, 5, 1, 1) * 100
-        >>> eta = 100 * torch.arange(5.0, dtype=torch.float64).view(1, 5, 1)
-        >>> g = rts_smooth(lam, eta, torch.zeros(1, 1), dt=1.0, accel_std=1.0,
-        ...                init_std=10.0, init_velocity_std=10.0)
-        >>> g.mean.shape
-        torch.Size([1, 5, 1])
-    """
-    lam = precision.to(torch.float64)
-    eta = information.to(torch.float64)
-    n, t_len, d = eta.shape
-    eye = torch.eye(d, dtype=torch.float64)
-    zero = torch.zeros(d, d, dtype=torch.float64)
-
-    def per_dim(v: float | Sequence[float], name: str) -> torch.Tensor:
-        t = torch.as_tensor(v, dtype=torch.float64).flatten()
-        if t.numel() == 1:
-            return t.expand(d)
-        if d % t.numel() != 0:
-            raise ShapeError(f"{name} has {t.numel()} values for {d} angles per block")
-        return t.repeat(d // t.numel())  # per joint, repeated for each arm of a block
-
-    rho = torch.diag(torch.exp(-per_dim(velocity_damping, "velocity_damping") * dt))
-    f = torch.cat([torch.cat([eye, dt * eye], 1), torch.cat([zero, rho], 1)], 0)
-    q = torch.diag(per_dim(accel_std, "accel_std") ** 2)
-    qx = q * dt**3 / 3 + torch.diag(per_dim(position_std, "position_std") ** 2) * dt
-    qm = torch.cat([torch.cat([qx, q * dt**2 / 2], 1), torch.cat([q * dt**2 / 2, q * dt], 1)], 0)
-    m = torch.cat([init_mean.to(torch.float64), torch.zeros(n, d, dtype=torch.float64)], -1)
-    p0 = torch.cat([torch.full((d,), init_std**2), torch.full((d,), init_velocity_std**2)])
-    p = torch.diag(p0.to(torch.float64)).expand(n, 2 * d, 2 * d).clone()
-    ident = eye.expand(n, d, d)
-    mf, pf, mp, pp = [], [], [], []
-    for t in range(t_len):
-        if t > 0:
-            m = m @ f.T
-            p = f @ p @ f.T + qm
-        mp.append(m)
-        pp.append(p)
-        # Information-form update without inverting P: with S = H P H^T and
-        # M = P H^T (I + Lambda S)^-1: m += M (eta - Lambda H m), P -= M Lambda H P.
-        ph = p[:, :, :d]  # P H^T (N, 2D, D)
-        s = ph[:, :d, :]
-        lt = lam[:, t]
-        # M^T = (I + S Lambda)^-1 H P  (Lambda and S symmetric, so M = P H^T (I + Lambda S)^-1)
-        mt = torch.linalg.solve(ident + s @ lt, ph.transpose(1, 2)).transpose(1, 2)
-        resid = eta[:, t] - (lt @ m[:, :d].unsqueeze(-1)).squeeze(-1)
-        m = m + (mt @ resid.unsqueeze(-1)).squeeze(-1)
-        p = p - mt @ lt @ ph.transpose(1, 2)
-        p = 0.5 * (p + p.transpose(1, 2))
-        mf.append(m)
-        pf.append(p)
-    ms, ps = [mf[-1]], [pf[-1]]
-    for t in range(t_len - 2, -1, -1):
-        # G = P_f F^T P_pred^-1, P symmetric: G^T = P_pred^-1 F P_f.
-        g = torch.linalg.solve(pp[t + 1], f @ pf[t]).transpose(1, 2)
-        m_s = mf[t] + (g @ (ms[0] - mp[t + 1]).unsqueeze(-1)).squeeze(-1)
-        p_s = pf[t] + g @ (ps[0] - pp[t + 1]) @ g.transpose(1, 2)
-        ms.insert(0, m_s)
-        ps.insert(0, 0.5 * (p_s + p_s.transpose(1, 2)))
-    mean = torch.stack(ms, 1)
-    cov = torch.stack(ps, 1)
-    fmean = torch.stack(mf, 1)
-    fcov = torch.stack(pf, 1)
-    return GaussianTrack(
-        mean=mean[..., :d],
-        cov=cov[..., :d, :d],
-        velocity=mean[..., d:],
-        filtered_mean=fmean[..., :d],
-        filtered_cov=fcov[..., :d, :d],
-    )
-
-
-# --------------------------------------------------------------------------- the stored run
-
-
-def history_log_likelihoods(
-    history: list[StepResult], dynamics: DynamicsModel[Any] | None = None
-) -> list[torch.Tensor]:
-    """Each frame's log-likelihood at its particles, up to a constant, from a stored run.
-
-    The filter's posterior log-weight of a particle is its prior log-weight plus its
-    log-likelihood plus the dynamics' proposal correction, minus a normaliser; so the
-    likelihood is recovered as ``posterior - prior - correction``. Degenerate frames
-    (every likelihood ``-inf``) kept the prior weights and come out flat.
-
-    Args:
-        history: ``TrackResult.history``.
-        dynamics: the dynamics the run used, to remove its
-            :meth:`~torchballet.track.contracts.DynamicsModel.log_weight_correction`
-            (``None``: taken as the prior itself).
-
-    Returns:
-        per frame a float64 tensor shaped like its ``log_weights``, :math:`(B, P, A)`
-        or :math:`(B, P)`; ``-inf`` for particles with zero likelihood.
-    """
-    out: list[torch.Tensor] = []
-    prior: torch.Tensor | None = None
-    for step in history:
-        post = step.log_weights.to(torch.float64)
-        if prior is None:
-            prior = torch.full_like(post, -math.log(post.shape[1]))
-        pr = _normalize_rows(prior.to(torch.float64))
-        inc = post - pr
-        if dynamics is not None:
-            fix = dynamics.log_weight_correction(step.state)
-            if fix is not None:
-                fix = fix.to(torch.float64)
-                inc = inc - (fix if inc.dim() == 3 else fix.sum(-1))
-        out.append(torch.nan_to_num(inc, nan=-math.inf, posinf=-math.inf))
-        prior = step.next_log_weights
-    return out
-
-
-def _normalize_rows(lw: torch.Tensor) -> torch.Tensor:
-    """Normalise over the particle dim 1 of :math:`(B, P)` or :math:`(B, P, A)`."""
-    if lw.dim() == 2:
-        return normalize_log_weights(lw)
-    b, p, a = lw.shape
-    flat = lw.permute(0, 2, 1).reshape(b * a, p)
-    return normalize_log_weights(flat).reshape(b, a, p).permute(0, 2, 1)
-
-
 def _to_blocks(x: torch.Tensor, per_arm: bool) -> torch.Tensor:
     """Particle angles :math:`(B, P, A, J)` -> blocks :math:`(N, P, D)`."""
     b, p, a, j = x.shape
@@ -563,8 +192,8 @@ def _gaussian_log_ratio(
 
     Differences are taken modulo whole turns (``x`` a turn away is the same pose).
     """
-    ds = _wrap(x - mean_s.unsqueeze(1))
-    df = _wrap(x - mean_f.unsqueeze(1))
+    ds = wrap_angle(x - mean_s.unsqueeze(1))
+    df = wrap_angle(x - mean_f.unsqueeze(1))
     qs = (ds * torch.linalg.solve(cov_s, ds.transpose(1, 2)).transpose(1, 2)).sum(-1)
     qf = (df * torch.linalg.solve(cov_f, df.transpose(1, 2)).transpose(1, 2)).sum(-1)
     return -0.5 * (qs - qf)
@@ -645,7 +274,7 @@ def smooth(
     lam = torch.cat([q[0].reshape(n, -1, d, d) for q in parts], 1)
     eta = torch.cat([q[1].reshape(n, -1, d) for q in parts], 1)
     info = torch.cat([q[2].reshape(n, -1) for q in parts], 1)
-    eta = _unwrap_information(lam, eta, info)
+    eta = unwrap_information(lam, eta, info)
     # The prior of frame 0: the filter's initial particles (before any weighting).
     g = rts_smooth(
         lam,
@@ -677,7 +306,7 @@ def smooth(
     w = log_w.exp()
     mean, cov = _blocks_to_arms(g.mean, g.cov, b, a, j, per_arm)
     # The particles' mean on the smoothed track's branch.
-    rel = _wrap(angles - mean.unsqueeze(2))  # (B, T, P, A, J)
+    rel = wrap_angle(angles - mean.unsqueeze(2))  # (B, T, P, A, J)
     particle_angles = mean + torch.einsum("btpa,btpaj->btaj", w, rel)
     probs_out: list[torch.Tensor] = []
     free_out: list[torch.Tensor] = []
