@@ -84,3 +84,21 @@ def test_hold_options_errors(kwargs: dict) -> None:
     x, _ = _dance(0, [0, 1])
     with pytest.raises(ConfigError):
         symbolize([x], n_clusters=8, n_symbols=4, **kwargs)
+
+
+def test_fit_with_hold_symbols_keeps_holds_out_of_words(seed: int) -> None:
+    from torchballet.learn import fit
+    from torchballet.learn.estimator import _vocabulary  # the vocabulary fit uses
+
+    x, _ = _dance(seed, [0, 1, 0, 1, 0, 2, 0, 2, 0], move=30)
+    sym = symbolize([x], n_clusters=12, n_symbols=6, hold_speed=0.1)
+    holds = [SYMBOLS[k] for k in sym.hold_symbols]
+    assert len(holds) == 3
+    model = fit([x, x], fps=25.0, n_clusters=12, n_symbols=6, symbol_holds=True)
+    from torchballet.learn.estimator import FitConfig
+
+    voc = _vocabulary(sym.sentences, holds, FitConfig(symbol_holds=True))
+    assert ["".join(p) for p in voc.parses] == sym.sentences
+    for w in voc.words:
+        assert len(w) == 1 or not any(h in w for h in holds), w
+    assert model.n_primitives >= 3

@@ -11,6 +11,7 @@ transitions and durations (:mod:`torchballet.learn.dynamics`).
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,14 +34,14 @@ from torchballet.learn.instances import initial_segments
 from torchballet.learn.merge import mdl_alpha, merge_primitives
 from torchballet.learn.model import MotionModel, Primitive, TrainingReport, pad_means
 from torchballet.learn.naming import behaviour_namer, primitive_names
-from torchballet.learn.quantize import symbolize
+from torchballet.learn.quantize import SYMBOLS, symbolize
 from torchballet.learn.refine import (
     RefineResult,
     refine_segments,
     resample_segments,
     warped_residuals,
 )
-from torchballet.learn.vocabulary import mdl_vocabulary
+from torchballet.learn.vocabulary import Vocabulary, description_length, mdl_vocabulary
 from torchballet.learn.vocabulary.description_length import letter_bits_of
 
 __all__ = [
@@ -198,12 +199,7 @@ def fit(
         generator=gen,
         hold_speed=cfg.hold_speed if cfg.symbol_holds else 0.0,
     )
-    voc = mdl_vocabulary(
-        sym.sentences,
-        screening=cfg.screening,
-        node_limit=cfg.node_limit,
-        letter_bits=letter_bits_of(sym.sentences) if cfg.lexicon_bits else 1.0,
-    )
+    voc = _vocabulary(sym.sentences, [SYMBOLS[k] for k in sym.hold_symbols], cfg)
     lens = [int(x.shape[0]) for x in seqs]
     init = initial_segments(
         sym.runs,
@@ -292,6 +288,39 @@ def fit(
         ),
         noise_var=noise_var,
         segment_penalty=cfg.beta / (2 * noise_var),
+    )
+
+
+def _vocabulary(sentences: list[str], holds: list[str], cfg: FitConfig) -> Vocabulary:
+    """The MDL vocabulary; hold letters (if any) are words of their own.
+
+    With hold symbols a held pose is a primitive by definition, so the sentences
+    are cut at hold letters and the MDL search runs over the moving stretches
+    between them (a word never spans a hold: on repeated cycles it would
+    otherwise learn whole cycles, hold included, as one word).
+    """
+    bits = letter_bits_of(sentences) if cfg.lexicon_bits else 1.0
+    if not holds:
+        return mdl_vocabulary(
+            sentences, screening=cfg.screening, node_limit=cfg.node_limit, letter_bits=bits
+        )
+    cut = re.compile("([" + re.escape("".join(holds)) + "])")
+    parts = [[x for x in cut.split(s) if x] for s in sentences]
+    pieces = [x for p in parts for x in p if x not in holds]
+    inner = (
+        mdl_vocabulary(pieces, screening=cfg.screening, node_limit=cfg.node_limit, letter_bits=bits)
+        if pieces
+        else None
+    )
+    it = iter(inner.parses if inner is not None else [])
+    parses = [[w for x in p for w in ([x] if x in holds else next(it))] for p in parts]
+    words = list(dict.fromkeys(w for p in parses for w in p))
+    return Vocabulary(
+        words=words,
+        parses=parses,
+        description_length=description_length(parses, bits),
+        nodes=inner.nodes if inner is not None else 0,
+        complete=inner.complete if inner is not None else True,
     )
 
 

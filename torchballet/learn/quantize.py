@@ -100,6 +100,8 @@ class Symbolization:
             its sentence.
         memberships: per sequence the fuzzy memberships of its frames in the final
             symbols, shape :math:`(T, C)`.
+        hold_symbols: the hold symbols (indices into ``centers``), sorted; empty
+            without ``hold_speed``.
     """
 
     centers: torch.Tensor
@@ -107,6 +109,7 @@ class Symbolization:
     sentences: list[str]
     runs: list[list[tuple[int, int, int]]]
     memberships: list[torch.Tensor] = field(default_factory=list)
+    hold_symbols: list[int] = field(default_factory=list)
 
 
 def _sq_dists(X: torch.Tensor, centers: torch.Tensor) -> torch.Tensor:
@@ -693,6 +696,12 @@ def symbolize(
     u_parts = [p[:, perm] for p in u_parts]
     runs = [labels_to_runs(lab) for lab in labels]
     sentences = ["".join(SYMBOLS[r[2]] for r in rs) for rs in runs]
+    n_moving = int(centers.shape[0]) - (int(hold_poses.shape[0]) if holds is not None else 0)
     return Symbolization(
-        centers=centers, labels=labels, sentences=sentences, runs=runs, memberships=u_parts
+        centers=centers,
+        labels=labels,
+        sentences=sentences,
+        runs=runs,
+        memberships=u_parts,
+        hold_symbols=sorted(int(inv[k]) for k in range(n_moving, int(centers.shape[0]))),
     )
