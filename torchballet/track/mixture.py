@@ -14,241 +14,20 @@ Everything is vectorised over ``B`` videos, ``P`` particles and ``A`` arms.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
 
-from torchballet.errors import ConfigError
-from torchballet.learn.free_mode import FreeModeStats
 from torchballet.learn.model import MotionModel
 from torchballet.track import generators as G
+from torchballet.track._tables import categorical, rows
 from torchballet.track.contracts import DynamicsModel, FrameScore, check_init_angles
 from torchballet.track.generators import Generators
+from torchballet.track.mixture_config import MixtureConfig
+from torchballet.track.proposals import gradient_drift, image_jump, make_bank
 
 __all__ = ["MixtureConfig", "MixtureState", "MixtureDynamics", "mean_at_phase"]
-
-
-@dataclass(frozen=True)
-class MixtureConfig:
-    """Hyper-parameters of :class:`MixtureDynamics`.
-
-    Attributes:
-        pull: per-frame spring towards the mean trajectory at the particle's phase,
-            in ``[0, 1]`` (0 = pure learned dynamics, 1 = snap to the mean).
-        dynamics_weight: share in ``[0, 1]`` of the angle step taken from the learned
-            ``A, D``; the rest follows the mean trajectory's own step between phases.
-        noise_scale: factor on the learned noise ``B w``.
-        min_noise_std: radians of extra isotropic noise per joint and frame, so a
-            primitive with a tiny learned ``B`` still explores.
-        speed_walk_std: ``sigma_s`` of the speed random walk ``s ~ N(s_prev, sigma_s)``.
-        min_speed: lower clamp of the speed factor (keeps it positive).
-        max_speed: upper clamp of the speed factor.
-        init_std: radians of jitter around the initial angles.
-        init_temperature: radians; softness of the initial choice of primitive and
-            phase by distance to the mean trajectories (and of the entry phase).
-        entry_window: on entering a primitive, its phase is drawn among the points of
-            its first ``entry_window`` (fraction in ``[0, 1]``) by closeness to the
-            particle's pose; 0 always enters at phase 0 (the paper).
-        free_fraction: share in ``[0, 1]`` of particle-arms that, each frame, ignore
-            their primitive and take a random-walk step of ``free_std`` radians.
-        free_std: radians per frame of the free random walk.
-        resync_distance: radians; a particle-arm farther than this from its
-            primitive's mean at its phase is re-assigned the primitive and phase of a
-            near mean-trajectory point (sampled as at initialisation); 0 disables.
-        jump_fraction: share in ``[0, 1]`` of particle-arms that, each frame, jump to a
-            uniformly drawn primitive and phase of the model, at its mean pose (plus
-            ``init_std`` jitter). The likelihood keeps the few that land near the
-            truth, so a lost arm is found again; 0 disables (the paper has no such step).
-        relocate_fraction: share in ``[0, 1]`` of particle-arms that, each frame, keep
-            their angles but take a new primitive and phase, sampled (as at
-            initialisation) by closeness of their angles to the points of all mean
-            trajectories. Where trajectories cross (a move passing a held pose, two
-            moves sharing a stretch) particles can change branch there, not only at a
-            primitive's end; 0 disables (the paper switches only at the end). The
-            defaults ``relocate_fraction=0.05, jump_fraction=0.01`` (and
-            ``speed_walk_std=0.1, min_noise_std=0.02``) were chosen on synthetic seeds
-            0-14 of ``scripts/eval_track.py``; the README reports held-out seeds.
-        jump_prior: the prior probability per frame that an arm re-enters at a random
-            model state; ``None`` means ``jump_fraction`` (the jump is then part of the
-            prior itself). With a smaller value the jump is a *defensive proposal*: the
-            jumped particle-arms get the importance factor ``jump_prior /
-            jump_fraction`` and the others ``(1 - jump_prior) / (1 - jump_fraction)``
-            (see :meth:`MixtureDynamics.log_weight_correction`), so a jumped particle
-            takes over only where it explains the frame clearly better than the
-            particles that followed the dynamics (a lost arm), not on a near-tie.
-        free_mode: give each arm's discrete state a generic "free" value beside the
-            ``K`` primitives: a free particle-arm follows constant-velocity dynamics
-            (``v += N(0, free_velocity_std)``, ``theta += v + N(0, free_position_std)``),
-            so motion the vocabulary does not explain is still followed. The switching
-            probabilities and noise should come from training data
-            (:func:`torchballet.learn.free_mode.estimate_free_mode` by cross-validation
-            over training clips, applied with :meth:`with_free_mode`); the defaults
-            below are only a fallback for models without such estimates.
-        free_enter: per-frame probability that an on-model arm turns free.
-        free_leave: per-frame probability that a free arm returns to the model (it
-            takes the primitive and phase of a mean-trajectory point near its pose).
-        free_velocity_std: radians per frame of velocity noise of the free mode.
-        free_position_std: radians of position noise per frame of the free mode.
-        free_from_model: when the model carries free-mode estimates from its training
-            data (``MotionModel.free_mode``), use them instead of the four ``free_*``
-            values above.
-        gradient_steps: ascent steps on the log-likelihood that move each free arm's
-            proposal (a Langevin-type drift from the constant-velocity prediction
-            ``m``: ``x = m + mu(m) + s e``, ``s^2`` the free mode's variance, each step
-            ``s^2 / 2`` times the gradient); the importance factor
-            ``N(x; m, s^2) / N(x; m + mu, s^2)`` keeps the filter a valid sampler.
-            0 disables.
-        gradient_clip: largest drift per arm, in units of ``s`` (bounds the variance
-            of the importance factors).
-        image_jump_fraction: share ``f`` of particle-arms re-drawn each frame among
-            the pose bank by this frame's likelihood (an image-driven proposal that
-            finds a fast-moving or lost arm in one frame); 0 disables.
-        image_jump_prior: the prior probability ``r`` per frame that an arm
-            re-enters at a bank pose; the re-drawn arms are weighted by ``r / f``
-            times the bank's uniform-over-proposal ratio.
-        bank_size: poses in the bank: half the points of the mean trajectories
-            (evenly subsampled), half spread over the training poses' range (in the
-            free mode when ``free_mode``).
-    """
-
-    pull: float = 0.2
-    dynamics_weight: float = 0.3
-    noise_scale: float = 1.0
-    min_noise_std: float = 0.02
-    speed_walk_std: float = 0.1
-    min_speed: float = 0.2
-    max_speed: float = 4.0
-    init_std: float = 0.02
-    init_temperature: float = 0.15
-    entry_window: float = 0.0
-    free_fraction: float = 0.0
-    free_std: float = 0.05
-    resync_distance: float = 0.0
-    jump_fraction: float = 0.01
-    relocate_fraction: float = 0.05
-    jump_prior: float | None = None
-    free_mode: bool = True
-    free_enter: float = 0.02
-    free_leave: float = 0.1
-    free_velocity_std: float = 0.05
-    free_position_std: float = 0.02
-    free_from_model: bool = True
-    gradient_steps: int = 0
-    gradient_clip: float = 1.5
-    image_jump_fraction: float = 0.0
-    image_jump_prior: float = 0.01
-    bank_size: int = 256
-
-    @classmethod
-    def paper(cls) -> MixtureConfig:
-        """The paper's pure mixture: no free mode, no jumps, no relocation.
-
-        Particles stay on the primitives and change primitive only at a primitive's end.
-        """
-        return cls(free_mode=False, jump_fraction=0.0, relocate_fraction=0.0)
-
-    @classmethod
-    def free_only(cls) -> MixtureConfig:
-        """Every arm in the free mode: constant velocity with the model's learned noise."""
-        return cls(free_enter=1.0, free_leave=0.0, jump_fraction=0.0, relocate_fraction=0.0)
-
-    def with_free_mode(self, stats: FreeModeStats) -> MixtureConfig:
-        """A copy whose free mode uses switching rates and noise estimated from data.
-
-        Args:
-            stats: from :func:`torchballet.learn.free_mode.estimate_free_mode`.
-
-        Returns:
-            the new configuration (``free_mode=True``).
-        """
-        return dataclasses.replace(
-            self,
-            free_mode=True,
-            free_enter=stats.enter,
-            free_leave=stats.leave,
-            free_velocity_std=stats.velocity_std,
-            free_position_std=stats.position_std,
-        )
-
-    @classmethod
-    def for_mocap(cls) -> MixtureConfig:
-        """Settings for filtering noisy joint-angle mocap (``AngleLikelihood``).
-
-        Real dance instances deviate from the learned means and move fast for 30 fps
-        (0.16-0.25 rad per joint and frame at the 90th percentile), so: no pull
-        towards the mean trajectory, 30% of particle-arms random-walking 0.2 rad per
-        frame, 10% relocated each frame, 3% jumps. Chosen on CMU 05_07 only (see
-        ``scripts/eval_track.py --skip-video``; 05_08 and 86_01 are held out).
-
-        Returns:
-            the preset.
-        """
-        return cls(
-            pull=0.0,
-            min_noise_std=0.05,
-            speed_walk_std=0.05,
-            free_fraction=0.3,
-            free_std=0.2,
-            relocate_fraction=0.1,
-            jump_fraction=0.03,
-        )
-
-    def __post_init__(self) -> None:
-        for name in (
-            "pull",
-            "dynamics_weight",
-            "entry_window",
-            "free_fraction",
-            "jump_fraction",
-            "relocate_fraction",
-            "free_enter",
-            "free_leave",
-        ):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"MixtureConfig.{name} must be in [0, 1], got {v}")
-        for name in (
-            "noise_scale",
-            "min_noise_std",
-            "speed_walk_std",
-            "init_std",
-            "free_std",
-            "resync_distance",
-            "free_velocity_std",
-            "free_position_std",
-        ):
-            v = getattr(self, name)
-            if not (v >= 0 and math.isfinite(v)):
-                raise ConfigError(f"MixtureConfig.{name} must be >= 0 and finite, got {v}")
-        if not 0 < self.min_speed < self.max_speed:
-            raise ConfigError(
-                f"MixtureConfig needs 0 < min_speed < max_speed, got {self.min_speed}, "
-                f"{self.max_speed}"
-            )
-        if not 0.0 <= self.image_jump_fraction < 1.0 or not 0.0 < self.image_jump_prior < 1.0:
-            raise ConfigError(
-                "MixtureConfig needs image_jump_fraction in [0, 1) and image_jump_prior in "
-                f"(0, 1), got {self.image_jump_fraction}, {self.image_jump_prior}"
-            )
-        if self.bank_size < 2:
-            raise ConfigError(f"MixtureConfig.bank_size must be >= 2, got {self.bank_size}")
-        if self.gradient_steps < 0 or not self.gradient_clip > 0:
-            raise ConfigError(
-                "MixtureConfig needs gradient_steps >= 0 and gradient_clip > 0, got "
-                f"{self.gradient_steps}, {self.gradient_clip}"
-            )
-        if self.jump_prior is not None and not 0.0 < self.jump_prior <= 1.0:
-            raise ConfigError(
-                f"MixtureConfig.jump_prior must be in (0, 1] or None, got {self.jump_prior}"
-            )
-        if not self.init_temperature > 0:
-            raise ConfigError(
-                f"MixtureConfig.init_temperature must be > 0, got {self.init_temperature}"
-            )
 
 
 class MixtureState(NamedTuple):
@@ -282,27 +61,6 @@ class MixtureState(NamedTuple):
     image_jumped: torch.Tensor | None = None
 
 
-def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-    """``table[index]`` for a long ``index`` of any shape, via ``index_select``.
-
-    Advanced indexing of a 2-D+ table by a multi-dimensional index is orders of
-    magnitude slower on CPU with several threads; ``index_select`` is not.
-    """
-    out = table.index_select(0, index.reshape(-1))
-    return out.reshape(*index.shape, *table.shape[1:])
-
-
-def _categorical(probs: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
-    """One draw per row of ``probs`` :math:`(N, C)` by inverse CDF, long :math:`(N,)`.
-
-    Cheaper than ``torch.multinomial`` for many categories (one uniform per row).
-    """
-    cdf = probs.cumsum(-1)
-    u = torch.rand(probs.shape[0], 1, generator=generator, dtype=probs.dtype) * cdf[:, -1:]
-    idx = torch.searchsorted(cdf, u, right=True).squeeze(-1)
-    return idx.clamp(max=probs.shape[-1] - 1)
-
-
 def mean_at_phase(
     means: torch.Tensor, lengths: torch.Tensor, primitive: torch.Tensor, phase: torch.Tensor
 ) -> torch.Tensor:
@@ -325,8 +83,8 @@ def mean_at_phase(
     hi = torch.minimum(lo + 1, last)
     frac = (pos - lo.to(pos.dtype)).unsqueeze(-1)
     flat = means.reshape(k * lmax, j)
-    m_lo = _rows(flat, primitive * lmax + lo)
-    m_hi = _rows(flat, primitive * lmax + hi)
+    m_lo = rows(flat, primitive * lmax + lo)
+    m_hi = rows(flat, primitive * lmax + hi)
     return m_lo + frac * (m_hi - m_lo)
 
 
@@ -395,39 +153,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         valid = torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)
         bias = (-self.lengths.to(dtype).log()).unsqueeze(1).expand(k, lmax)
         self._locate_bias = bias.masked_fill(~valid, -math.inf).reshape(k * lmax)
-        self.bank = self._make_bank()
-
-    def _make_bank(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The pose bank of image jumps: ``(poses (N, J), primitive, phase, free)``.
-
-        Half are evenly spaced points of the mean trajectories (on-model, at their
-        primitive and phase); half are drawn, with a fixed seed, uniformly in the box
-        of the trajectories' range widened by half its size on each side (in the free
-        mode when there is one, else on-model at the primitive of the nearest point).
-        """
-        n = self.config.bank_size
-        k, lmax, j = self.means.shape
-        valid = (torch.arange(lmax).unsqueeze(0) < self.lengths.unsqueeze(1)).reshape(-1)
-        flat = valid.nonzero().squeeze(1)
-        n_model = min(n // 2, int(flat.numel()))
-        pick = flat[torch.linspace(0, flat.numel() - 1, n_model).round().long()]
-        prim = pick // lmax
-        last = (self.lengths[prim] - 1).clamp_min(1).to(self.dtype)
-        phase = (pick % lmax).to(self.dtype) / last
-        poses = self._flat_means.index_select(0, pick)
-        lo, hi = poses.amin(0), poses.amax(0)
-        span = (hi - lo).clamp_min(0.5)
-        g = torch.Generator().manual_seed(0)
-        spread = lo - 0.5 * span + 2.0 * span * torch.rand(n - n_model, j, generator=g)
-        k_s, ph_s = self._locate(spread.to(self.dtype), g)
-        free_mode = self.config.free_mode
-        return (
-            torch.cat([poses, spread.to(self.dtype)]),
-            torch.cat([prim, k_s]),
-            torch.cat([phase.clamp(0.0, 1.0 - 1e-4), ph_s]),
-            torch.cat([torch.zeros(n_model, dtype=torch.bool),
-                       torch.full((n - n_model,), free_mode)]),
-        )
+        self.bank = make_bank(self)
 
     def _draw_speed(self, primitive: torch.Tensor, generator: Generators) -> torch.Tensor:
         c = self.config
@@ -504,13 +230,13 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         n = (s * self.steps_per_frame[k]).unsqueeze(-1)  # normalised steps this frame
         m_old = mean_at_phase(self.means, self.lengths, k, ph)
         m_new = mean_at_phase(self.means, self.lengths, k, ph_new)
-        learned = torch.einsum("...ij,...j->...i", _rows(self.A, k), th) + _rows(self.D, k) - th
+        learned = torch.einsum("...ij,...j->...i", rows(self.A, k), th) + rows(self.D, k) - th
         step = c.dynamics_weight * n * learned + (1.0 - c.dynamics_weight) * (m_new - m_old)
         pred = th + step
         pred = pred + c.pull * (m_new - pred)
         w = G.randn(th.shape, generator, th.dtype)
         w2 = G.randn(th.shape, generator, th.dtype)
-        noise = torch.einsum("...ij,...j->...i", _rows(self.B, k), w) * (n.sqrt() * c.noise_scale)
+        noise = torch.einsum("...ij,...j->...i", rows(self.B, k), w) * (n.sqrt() * c.noise_scale)
         pred = pred + noise + c.min_noise_std * w2
         if c.free_fraction > 0:
             # A few particle-arms per frame ignore the primitive and random-walk, so the
@@ -539,7 +265,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
             k_old = k[ended]
             k_next = G.by_video(
                 lambda rows, g: torch.multinomial(rows, 1, generator=g).squeeze(-1),
-                n_end, generator, _rows(self.transitions, k_old),
+                n_end, generator, rows(self.transitions, k_old),
             )
             carry = (ph_new[ended] - 1.0) * self.duration[k_old] / self.duration[k_next]
             if c.entry_window > 0:
@@ -644,7 +370,8 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
     ) -> MixtureState:
         """Proposals from this frame: gradient drift of free arms, then image jumps.
 
-        See :meth:`_gradient_drift` (``gradient_steps``) and :meth:`_image_jump`
+        See :func:`~torchballet.track.proposals.gradient_drift` (``gradient_steps``) and
+        :func:`~torchballet.track.proposals.image_jump`
         (``image_jump_fraction``); both record exact importance factors.
 
         Args:
@@ -656,112 +383,10 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         Returns:
             the refined state.
         """
-        state = self._gradient_drift(state, previous, frame.grad)
+        state = gradient_drift(self, state, previous, frame.grad)
         if self.config.image_jump_fraction > 0:
-            state = self._image_jump(state, frame, generator)
+            state = image_jump(self, state, frame, generator)
         return state
-
-    def _gradient_drift(
-        self,
-        state: MixtureState,
-        previous: MixtureState,
-        log_likelihood_grad: Callable[[torch.Tensor], torch.Tensor],
-    ) -> MixtureState:
-        """Shift each free arm's proposal up the likelihood (``gradient_steps`` > 0).
-
-        The free arm's prediction is ``v' = v + s_v e``, ``x = theta + v' + s_p n``;
-        the refinement shifts both ``v'`` and ``x`` by ``mu(m)``, ``m = theta + v``,
-        a few clipped ascent steps of size ``s^2 / 2`` from ``m``. As ``mu`` depends
-        on the previous state only, the factor ``log N(v'; v, s_v^2) -
-        log N(v'; v + mu, s_v^2) = -(|mu|^2 + 2 s_v mu . e) / (2 s_v^2)`` corrects
-        the weights exactly.
-        """
-        c = self.config
-        if (
-            c.gradient_steps == 0
-            or c.free_velocity_std == 0
-            or state.free is None
-            or previous.free is None
-            or previous.velocity is None
-            or state.velocity is None
-        ):
-            return state
-        free = state.free & previous.free  # arms that took a free step this frame
-        if not bool(free.any()):
-            return state
-        var = c.free_velocity_std**2 + c.free_position_std**2
-        var_v = c.free_velocity_std**2
-        m = previous.angles + previous.velocity
-        x = m
-        for _ in range(c.gradient_steps):
-            g = torch.nan_to_num(log_likelihood_grad(x), nan=0.0, posinf=0.0, neginf=0.0)
-            x = x + 0.5 * var * g
-        mu = x - m
-        norm = mu.norm(dim=-1, keepdim=True)
-        limit = c.gradient_clip * c.free_velocity_std
-        mu = mu * (limit / norm.clamp_min(limit))  # at most gradient_clip * s_v per arm
-        mu = mu * free.unsqueeze(-1).to(mu.dtype)
-        # The velocity draw v' = v + s_v e and the angles move together by mu, so the
-        # factor is that of the velocity's Gaussian: N(v'; v, s_v^2) / N(v'; v + mu, s_v^2).
-        e = state.velocity - previous.velocity
-        logw = -((mu**2).sum(-1) + 2.0 * (mu * e).sum(-1)) / (2.0 * var_v)
-        angles = state.angles + mu
-        velocity = state.velocity + mu
-        return state._replace(angles=angles, velocity=velocity, proposal_log_weight=logw)
-
-    def _image_jump(
-        self, state: MixtureState, frame: FrameScore, generator: Generators
-    ) -> MixtureState:
-        """Re-draw a share of arms among the pose bank, by how well the frame supports each.
-
-        The prior lets an arm re-enter, with probability ``r = image_jump_prior`` per
-        frame, at a pose drawn uniformly from the bank (:attr:`bank`: points of the
-        mean trajectories, and spread poses in the free mode), with ``init_std``
-        jitter. The proposal instead re-draws a share ``f = image_jump_fraction`` of
-        arms from ``q``: the bank's softmax of this frame's per-arm log-likelihood,
-        mixed with 10% uniform. Labelling each arm by its component, the weight factor
-        is ``r / (N q_i f)`` for a re-drawn arm (bank pose ``i`` of ``N``) and
-        ``(1 - r) / (1 - f)`` for the others: exact, whatever ``q``.
-        """
-        c = self.config
-        bank, bank_k, bank_ph, bank_free = self.bank
-        n, j = bank.shape
-        b, p, a = state.primitive.shape
-        ll = frame.arms(bank.view(1, n, 1, j).expand(b, n, a, j))  # (B, N, A)
-        ll = torch.nan_to_num(ll.detach().float(), nan=-math.inf, posinf=-math.inf)
-        soft = torch.softmax(ll.transpose(1, 2), -1)  # (B, A, N)
-        soft = torch.nan_to_num(soft, nan=0.0)  # an all -inf row: uniform below
-        q = 0.9 * soft + 0.1 / n
-        u = G.rand((b, p, a), generator, self.dtype)
-        redraw = u < c.image_jump_fraction
-        pick = G.by_video(
-            lambda rows, g: torch.multinomial(rows, p, replacement=True, generator=g),
-            [a] * b, generator, q.reshape(b * a, n),
-        )
-        pick = pick.reshape(b, a, p).transpose(1, 2)  # (B, P, A)
-        jitter = c.init_std * G.randn((b, p, a, j), generator, self.dtype)
-        x = _rows(bank, pick) + jitter
-        q_pick = torch.gather(q, 2, pick.transpose(1, 2)).transpose(1, 2)  # (B, P, A)
-        r, f = c.image_jump_prior, c.image_jump_fraction
-        on_jump = math.log(r) - math.log(n) - math.log(f) - q_pick.clamp_min(1e-30).log()
-        off_jump = (math.log1p(-r) - math.log1p(-f)) if f < 1 else -math.inf
-        prev = state.proposal_log_weight
-        kept = torch.full_like(on_jump, off_jump) if prev is None else prev + off_jump
-        logw = torch.where(redraw, on_jump, kept)
-        k = torch.where(redraw, _rows(bank_k, pick), state.primitive)
-        ph = torch.where(redraw, _rows(bank_ph, pick), state.phase)
-        speed = torch.where(redraw, self._draw_speed(k, generator), state.speed)
-        angles = torch.where(redraw.unsqueeze(-1), x, state.angles)
-        jumped = None if state.jumped is None else state.jumped & ~redraw
-        free = state.free
-        velocity = state.velocity
-        if free is not None and velocity is not None:
-            free = torch.where(redraw, _rows(bank_free, pick), free)
-            velocity = torch.where(redraw.unsqueeze(-1), torch.zeros_like(velocity), velocity)
-        return state._replace(
-            angles=angles, primitive=k, phase=ph, speed=speed, jumped=jumped, free=free,
-            velocity=velocity, proposal_log_weight=logw, image_jumped=redraw,
-        )
 
     def _relocate(
         self,
@@ -833,7 +458,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         # Squared distances to every mean point as one matrix product, (N, K * L).
         d2 = (a * a).sum(-1, keepdim=True) - 2.0 * a @ self._flat_means.T + self._flat_sq
         logits = -d2.clamp_min(0.0) / (2 * c.init_temperature**2) + self._locate_bias
-        flat = _categorical(torch.softmax(logits, -1), generator)
+        flat = categorical(torch.softmax(logits, -1), generator)
         prim = flat // lmax
         last = (self.lengths[prim] - 1).to(angles.dtype)
         phase = (flat % lmax).to(angles.dtype) / last.clamp_min(1.0)
@@ -853,7 +478,7 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         last = (self.lengths[primitive] - 1).clamp_min(1).to(angles.dtype)  # (N,)
         pos = torch.arange(lmax, dtype=angles.dtype)  # (L,)
         ph = pos.unsqueeze(0) / last.unsqueeze(1)  # (N, L)
-        means = _rows(self.means, primitive)  # (N, L, J)
+        means = rows(self.means, primitive)  # (N, L, J)
         d2 = ((means - angles.unsqueeze(1)) ** 2).sum(-1)
         ok = (ph <= c.entry_window) & (pos.unsqueeze(0) <= last.unsqueeze(1))
         logits = (-d2 / (2 * c.init_temperature**2)).masked_fill(~ok, -math.inf)
