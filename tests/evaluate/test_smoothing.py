@@ -6,20 +6,13 @@ import pytest
 import torch
 
 from torchballet.errors import ConfigError
+from torchballet.evaluate import corruption, gap_fill
 from torchballet.evaluate.smoothing import (
-    CONDITIONS,
     HELD_OUT_TRIALS,
     METHODS,
     Condition,
-    corrupt,
-    cubic_spline_fill,
-    gap_mask,
-    hash_seed,
-    hold_last,
-    linear_fill,
     observation_smoother,
     smoothing_markdown,
-    smoothing_spline_fill,
     smoothing_study,
     tune_smoother,
 )
@@ -27,58 +20,6 @@ from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track import ConstantVelocityConfig, ConstantVelocityDynamics, Tracker
 from torchballet.track.smoother import SmootherConfig, smooth
-
-
-def gappy(values: torch.Tensor, gaps: list[tuple[int, int]]) -> torch.Tensor:
-    """(T,) values copied onto (T, 2, 4) with NaN rows in the gaps."""
-    x = values.view(-1, 1, 1).expand(-1, 2, 4).clone()
-    for s, e in gaps:
-        x[s:e] = math.nan
-    return x
-
-
-def test_gap_mask_cardinality_and_ends(seed: int) -> None:
-    g = torch.Generator().manual_seed(seed)
-    m = gap_mask(200, 5, 15, 0.3, g)
-    assert m.shape == (200,) and m.dtype == torch.bool
-    assert not m[0] and not m[-1]
-    assert 0.3 <= float(m.float().mean()) < 0.3 + 15 / 200
-    edges = torch.diff(torch.cat([torch.zeros(1), m.float(), torch.zeros(1)]))
-    lengths = (edges == -1).nonzero().flatten() - (edges == 1).nonzero().flatten()
-    assert int(lengths.min()) >= 5  # gaps may merge into longer ones, never shorter
-
-
-def test_gap_mask_exception() -> None:
-    with pytest.raises(ConfigError):
-        gap_mask(10, 5, 15, 0.3, torch.Generator())
-    with pytest.raises(ConfigError):
-        Condition("x", 6.0, 5, 3)
-
-
-def test_corrupt_noise_and_missing(seed: int) -> None:
-    truth = torch.zeros(400, 2, 4)
-    obs, miss = corrupt(truth, Condition("c", 6.0, 2, 4), torch.Generator().manual_seed(seed))
-    assert torch.isnan(obs[miss]).all() and not torch.isnan(obs[~miss]).any()
-    std = float(obs[~miss].std())
-    assert abs(std - math.radians(6.0)) < 0.1 * math.radians(6.0)
-
-
-def test_baselines_feature() -> None:
-    t = torch.arange(20, dtype=torch.float32)
-    obs = gappy(0.1 * t, [(5, 9)])
-    torch.testing.assert_close(linear_fill(obs)[:, 0, 0], 0.1 * t)
-    held = hold_last(obs)[:, 1, 3]
-    assert held[5:9].tolist() == pytest.approx([0.4] * 4)
-    cubic = gappy(0.001 * (t - 7) ** 3, [(6, 11)])
-    torch.testing.assert_close(cubic_spline_fill(cubic)[:, 0, 2], 0.001 * (t - 7) ** 3)
-    sm = smoothing_spline_fill(gappy(torch.sin(0.3 * t), [(8, 12)]))
-    assert sm.shape == (20, 2, 4) and torch.isfinite(sm).all()
-    assert float((sm[:, 0, 0] - torch.sin(0.3 * t)).abs().max()) < 0.05
-
-
-def test_baselines_exception() -> None:
-    with pytest.raises(ConfigError):
-        linear_fill(gappy(torch.zeros(5), [(1, 5)]))
 
 
 def test_observation_smoother_is_what_smooth_sees() -> None:
@@ -108,13 +49,6 @@ def test_observation_smoother_is_what_smooth_sees() -> None:
         observation_smoother(obs, 0.05, 25.0, cfg),
         atol=1e-3,
         rtol=0,
-    )
-
-
-def test_hash_seed_is_stable() -> None:
-    assert hash_seed("05_02", 1, 0) == (502 * 1000 + 1) * 1000
-    assert (
-        len({hash_seed(t, c, r) for t in ("05_02", "86_01") for c in (0, 1) for r in (0, 1)}) == 8
     )
 
 
@@ -150,6 +84,11 @@ def test_smoothing_study_smoke(cmu_dir, tmp_path) -> None:
     assert "mixture_smoother" in text and "6deg_gaps5-15" in text
 
 
-def test_conditions_cover_the_issue_setting_and_a_second_long_gaps() -> None:
-    assert CONDITIONS[0] == Condition("6deg_gaps5-15", 6.0, 5, 15, 0.3)
-    assert max(c.gap_max for c in CONDITIONS) == 25  # one second at 25 fps
+def test_smoothing_re_exports_its_parts() -> None:
+    import torchballet.evaluate.smoothing as smoothing
+
+    for name in corruption.__all__:
+        assert getattr(smoothing, name) is getattr(corruption, name)
+    for name in gap_fill.__all__:
+        assert getattr(smoothing, name) is getattr(gap_fill, name)
+    assert set(corruption.__all__) | set(gap_fill.__all__) <= set(smoothing.__all__)

@@ -3,8 +3,8 @@
 Real CMU dance (leave-one-trial-out: each trial's model is learned on the other
 subject-05 trials, :func:`~torchballet.evaluate.tracking.cmu_motions`) gets Gaussian
 noise on every angle and loses a share of its frames in gaps of a few frames up to a
-second (:class:`Condition`). Every method then estimates all frames from the same
-corrupted copy, in the same run:
+second (:class:`~torchballet.evaluate.corruption.Condition`). Every method then
+estimates all frames from the same corrupted copy, in the same run:
 
 * interpolation across the gaps of the noisy observations: ``hold_last`` (causal),
   ``linear``, ``cubic_spline`` (SciPy's not-a-knot cubic spline through the seen
@@ -22,6 +22,10 @@ skeleton (:func:`~torchballet.evaluate.metrics.joint_errors_cm`, free of the ang
 convention), on the missing frames (``gap_cm``) and on the seen ones (``seen_cm``,
 beside the raw observations' own error). Settings are chosen on the tuning trials
 (:data:`TUNING_TRIALS`, 05_02-05_04) only; the others are held out.
+
+The corruptions are :mod:`torchballet.evaluate.corruption`, the interpolation
+baselines :mod:`torchballet.evaluate.gap_fill`; this module runs the study and the
+tuning, makes the tables, and re-exports the public names of the other two.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +41,13 @@ import numpy as np
 import torch
 
 from torchballet.errors import ConfigError
+from torchballet.evaluate.corruption import CONDITIONS, Condition, corrupt, gap_mask, hash_seed
+from torchballet.evaluate.gap_fill import (
+    cubic_spline_fill,
+    hold_last,
+    linear_fill,
+    smoothing_spline_fill,
+)
 from torchballet.evaluate.metrics import joint_errors_cm
 from torchballet.evaluate.tables import markdown_table
 from torchballet.likelihood.angles import AngleLikelihood
@@ -47,7 +58,8 @@ from torchballet.track import (
     MixtureDynamics,
     Tracker,
 )
-from torchballet.track.smoother import SmootherConfig, rts_smooth, smooth
+from torchballet.track.rts import rts_smooth
+from torchballet.track.smoother import SmootherConfig, smooth
 
 __all__ = [
     "Condition",
@@ -94,163 +106,7 @@ CV_CONFIG = ConstantVelocityConfig(position_std=0.2, velocity_std=0.05, damping=
 Log = Callable[[str], None]
 
 
-@dataclass(frozen=True)
-class Condition:
-    """One corruption of the clean mocap.
-
-    Attributes:
-        name: for tables, e.g. ``"6deg_gaps5-15"``.
-        noise_deg: standard deviation of the Gaussian noise on every angle, degrees.
-        gap_min: shortest gap, frames.
-        gap_max: longest gap, frames.
-        missing: share of the frames removed (gaps are added until it is reached).
-    """
-
-    name: str
-    noise_deg: float
-    gap_min: int
-    gap_max: int
-    missing: float = 0.3
-
-    def __post_init__(self) -> None:
-        if not (self.noise_deg > 0 and math.isfinite(self.noise_deg)):
-            raise ConfigError(f"Condition {self.name}: noise_deg must be > 0")
-        if not 1 <= self.gap_min <= self.gap_max:
-            raise ConfigError(f"Condition {self.name}: need 1 <= gap_min <= gap_max")
-        if not 0.0 < self.missing < 0.9:
-            raise ConfigError(f"Condition {self.name}: missing must be in (0, 0.9)")
-
-
-#: The issue's setting (6 degrees, 30% in gaps of 5-15 frames at 25 fps) first, then
-#: other noise levels and gap lengths (up to 25 frames: one second).
-CONDITIONS = (
-    Condition("6deg_gaps5-15", 6.0, 5, 15),
-    Condition("2deg_gaps5-15", 2.0, 5, 15),
-    Condition("10deg_gaps5-15", 10.0, 5, 15),
-    Condition("6deg_gaps2-4", 6.0, 2, 4),
-    Condition("6deg_gaps15-25", 6.0, 15, 25),
-)
-
-
-# --------------------------------------------------------------------------- corruption
-
-
-def gap_mask(
-    n_frames: int, gap_min: int, gap_max: int, share: float, generator: torch.Generator
-) -> torch.Tensor:
-    """Missing frames in gaps of ``gap_min..gap_max`` frames until ``share`` is reached.
-
-    The first and the last frame are always kept (every method starts from a seen
-    frame and no gap is open-ended); gaps may touch and merge into longer ones.
-
-    Args:
-        n_frames: ``T``.
-        gap_min: shortest gap.
-        gap_max: longest gap.
-        share: target share of missing frames.
-        generator: the source of randomness.
-
-    Returns:
-        bool :math:`(T,)`, True where missing.
-
-    Example:
-        >>> m = gap_mask(100, 5, 10, 0.3, torch.Generator().manual_seed(0))
-        >>> bool(m[0] or m[-1]), 0.3 <= float(m.float().mean()) < 0.45
-        (False, True)
-    """
-    if n_frames < gap_max + 2:
-        raise ConfigError(f"{n_frames} frames are too few for gaps of up to {gap_max}")
-    miss = torch.zeros(n_frames, dtype=torch.bool)
-    while float(miss.float().mean()) < share:
-        length = int(torch.randint(gap_min, gap_max + 1, (1,), generator=generator))
-        start = int(torch.randint(1, n_frames - length, (1,), generator=generator))
-        miss[start : start + length] = True
-    return miss
-
-
-def corrupt(
-    truth: torch.Tensor, condition: Condition, generator: torch.Generator
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Noisy observations with missing frames (NaN).
-
-    Args:
-        truth: clean angles :math:`(T, A, J)`, radians.
-        condition: the noise and gaps.
-        generator: the source of randomness.
-
-    Returns:
-        ``(observations (T, A, J) with NaN rows, missing (T,) bool)``.
-    """
-    miss = gap_mask(
-        truth.shape[0], condition.gap_min, condition.gap_max, condition.missing, generator
-    )
-    noise = math.radians(condition.noise_deg) * torch.randn(truth.shape, generator=generator)
-    obs = truth + noise
-    obs[miss] = math.nan
-    return obs, miss
-
-
-# --------------------------------------------------------------------------- baselines
-
-
-def _columns(obs: torch.Tensor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(frame times (T,), seen (T,) bool, values (T, A * J) float64)``."""
-    t = np.arange(obs.shape[0], dtype=np.float64)
-    y = obs.reshape(obs.shape[0], -1).double().numpy()
-    seen = ~np.isnan(y).any(-1)
-    if seen.sum() < 2:
-        raise ConfigError("interpolation needs at least two seen frames")
-    return t, seen, y
-
-
-def _back(values: np.ndarray, like: torch.Tensor) -> torch.Tensor:
-    return torch.from_numpy(values).to(torch.float32).reshape(like.shape)
-
-
-def hold_last(obs: torch.Tensor) -> torch.Tensor:
-    """The causal baseline: a missing frame repeats the last seen one.
-
-    Args:
-        obs: :math:`(T, A, J)`, NaN rows missing (frames before the first seen one
-            take it).
-
-    Returns:
-        :math:`(T, A, J)`.
-
-    Example:
-        >>> x = torch.tensor([1.0, float("nan"), 3.0]).view(3, 1, 1).expand(3, 2, 4)
-        >>> hold_last(x)[:, 0, 0].tolist()
-        [1.0, 1.0, 3.0]
-    """
-    t, seen, y = _columns(obs)
-    idx = np.where(seen, np.arange(len(t)), 0)
-    idx = np.maximum.accumulate(idx)
-    idx = np.where(np.arange(len(t)) < np.argmax(seen), np.argmax(seen), idx)
-    return _back(y[idx], obs)
-
-
-def linear_fill(obs: torch.Tensor) -> torch.Tensor:
-    """Linear interpolation across each gap of the seen frames (constant at the ends)."""
-    t, seen, y = _columns(obs)
-    out = np.stack([np.interp(t, t[seen], y[seen, c]) for c in range(y.shape[1])], -1)
-    return _back(out, obs)
-
-
-def cubic_spline_fill(obs: torch.Tensor) -> torch.Tensor:
-    """SciPy's not-a-knot cubic spline through every seen frame."""
-    from scipy.interpolate import CubicSpline
-
-    t, seen, y = _columns(obs)
-    return _back(CubicSpline(t[seen], y[seen], axis=0)(t), obs)
-
-
-def smoothing_spline_fill(obs: torch.Tensor) -> torch.Tensor:
-    """SciPy's cubic smoothing spline per joint, smoothing chosen by GCV."""
-    from scipy.interpolate import make_smoothing_spline
-
-    t, seen, y = _columns(obs)
-    cols = [make_smoothing_spline(t[seen], y[seen, c])(t) for c in range(y.shape[1])]
-    return _back(np.stack(cols, -1), obs)
+# --------------------------------------------------------------------------- on observations
 
 
 def observation_smoother(
@@ -446,12 +302,6 @@ def smoothing_study(
         "rows": rows,
         "summary": _summarize(rows, conditions, methods),
     }
-
-
-def hash_seed(trial: str, condition: int, repeat: int) -> int:
-    """A seed per trial, condition index and repeat, stable across runs and platforms."""
-    digits = int("".join(ch for ch in trial if ch.isdigit()) or "0")
-    return (digits * 1000 + condition) * 1000 + repeat
 
 
 def _summarize(
