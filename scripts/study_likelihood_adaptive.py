@@ -55,10 +55,12 @@ _NEW = ImageLikelihoodConfig()
 CONFIGS: dict[str, ImageLikelihoodConfig] = {
     "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False),
     "new": _NEW,
+    "new_ratio_texture": replace(_NEW, texture_model="ratio"),
     "new_kl_texture": replace(_NEW, texture_model="kl"),
-    "new_both_textures": replace(_NEW, texture_model="both"),
     "new_no_contrast": replace(_NEW, edge_contrast=False),
     "new_no_widths": replace(_NEW, fit_widths=False),
+    "new_torso_excluded": replace(_NEW, bg_exclude_torso=True),
+    "new_no_gain": replace(_NEW, gain_compensation=False),
 }
 
 

@@ -138,7 +138,7 @@ def test_edges_alone_and_texture_alone(fitted):
     t = lik.terms(angles, obs)
     combined = lik.log_likelihood(angles, obs, distortion=False)
     torch.testing.assert_close(t.edge + t.texture, combined)
-    edge_only = lik.with_config(ImageLikelihoodConfig(ratio_weight=0.0))
+    edge_only = lik.with_config(ImageLikelihoodConfig(ratio_weight=0.0, texture_weight=0.0))
     torch.testing.assert_close(edge_only.log_likelihood(angles, obs, distortion=False), t.edge)
 
 

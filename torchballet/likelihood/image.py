@@ -14,10 +14,11 @@ set at once (seed paper, sections 3.2-3.3): per limb ``log P = edge + texture``,
 blended by the distortion factor, summed over the four limbs (the limbs'
 measurements multiply).
 
-Texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"`` (the
-default), the foreground-versus-background log-likelihood ratio of the limb's block
-samples, and ``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the
-first frame.
+Texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"``, the
+foreground-versus-background log-likelihood ratio of the limb's block samples;
+``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the first frame;
+and ``"both"`` (the default), their sum, which peaked at the true pose more often than
+either alone on the held-out picture styles (docs/results/likelihood.md).
 """
 
 from __future__ import annotations
@@ -137,6 +138,9 @@ class ImageLikelihoodConfig:
             colour models to be updated.
         fg_inset: only pixels deeper than this inside a limb (pixels) train its
             colour model.
+        kl_update: also blend the ``"kl"`` term's reference blocks towards the
+            estimate's blocks in :meth:`ImageLikelihood.update` (at ``fg_rate``, under the
+            same confidence rule); off: the paper's appearance fixed at the first frame.
         ratio_weight: weight of the ``"ratio"`` texture term.
         ratio_clip: soft bound on a block's mean log ratio.
         ratio_blur: Gaussian blur of the log-ratio maps, in units of the upper arm's
@@ -182,7 +186,7 @@ class ImageLikelihoodConfig:
     kl_eps: float = 1e-3
     chunk_size: int = 4096
     distortion: bool = True
-    texture_model: str = "ratio"
+    texture_model: str = "both"
     colour_bins: int = 8
     bg_std_floor: float = 0.02
     bg_window: int = 5
@@ -194,6 +198,7 @@ class ImageLikelihoodConfig:
     fg_uniform: float = 0.2
     fg_rate: float = 0.1
     fg_min_confidence: float = 0.5
+    kl_update: bool = False
     fg_inset: float = 1.0
     ratio_weight: float = 1.0
     ratio_clip: float = 3.0
@@ -201,7 +206,7 @@ class ImageLikelihoodConfig:
     edge_contrast: bool = True
     edge_contrast_floor: float = 0.2
     edge_contrast_offset: float = 0.4
-    bg_exclude_torso: bool = True
+    bg_exclude_torso: bool = False
     bg_inpaint_weight: float = 0.5
     fit_widths: bool = True
     width_scales: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8)
@@ -523,7 +528,8 @@ class ImageLikelihood(MeasurementModel):
         ``bg_rate`` times the video's confidence (the lower of its two arms'); each
         limb's colour model learns its pixels at ``fg_rate`` times its arm's
         confidence when that is at least ``fg_min_confidence``. The ``"kl"`` reference
-        blocks stay those of the first frame (the paper's fixed appearance).
+        blocks stay those of the first frame (the paper's fixed appearance) unless
+        ``kl_update``.
 
         Args:
             observations: the frame just tracked, RGB in ``[0, 1]``, :math:`(B, 3, H, W)`.
@@ -565,6 +571,13 @@ class ImageLikelihood(MeasurementModel):
         self.appearance_ = update_foreground(
             fg, features, inside, conf, rate=c.fg_rate, min_confidence=c.fg_min_confidence,
         )
+        if c.kl_update and c.uses_kl and self.reference_ is not None:
+            ref = self.reference_.expand(nb, *self.reference_.shape[1:])
+            proj = self.project(pose.detach().to(torch.float32)[:, None])
+            blocks = block_histograms(features, proj.samples, c.bins)[:, 0]  # (B, 4, nb, n)
+            arm = conf.repeat_interleave(2, dim=1)  # (B, 4)
+            share = (c.fg_rate * arm * (arm >= c.fg_min_confidence)).reshape(nb, 4, 1, 1)
+            self.reference_ = (1.0 - share) * ref + share * blocks
 
     def _torso(self, height: int, width: int) -> torch.Tensor:
         """The torso box grown by the background margin, :math:`(1, 1, H, W)` float."""
@@ -685,8 +698,8 @@ class ImageLikelihood(MeasurementModel):
         """
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
+        features = self._features(frames)  # shape and finiteness first
         self._check_frames(frames)
-        features = self._features(frames)
         edges, segments, weight = self._segments(frames)
         log_ratio = prob = None
         if c.needs_background:
