@@ -17,7 +17,7 @@ def test_version(capsys):
 def test_help_lists_commands(capsys):
     assert main([]) == 0
     out = capsys.readouterr().out
-    for cmd in ("learn", "track", "synth", "demo"):
+    for cmd in ("learn", "track", "track-many", "clean", "synth", "demo"):
         assert cmd in out
 
 

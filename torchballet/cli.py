@@ -1,4 +1,4 @@
-"""Command-line interface: ``torchballet learn | track | synth | demo``.
+"""Command-line interface: ``torchballet learn | track | track-many | clean | synth | demo``.
 
 Every user mistake ends in one line on stderr, ``torchballet <command>: error: ...``,
 and exit code 2 (argparse's own errors included); Ctrl-C ends with code 130 and no
@@ -26,7 +26,7 @@ def _run_demo(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands (its errors are one line, exit code 2)."""
-    from torchballet.commands import learn, synth, track
+    from torchballet.commands import clean, learn, synth, track, track_many
 
     parser = _io.OneLineParser(
         prog="torchballet",
@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     learn.register(sub)
     track.register(sub)
+    track_many.register(sub)
+    clean.register(sub)
     synth.register(sub)
     demo = sub.add_parser("demo", help="run the end-to-end demo on synthetic ballet")
     demo.add_argument(
