@@ -7,6 +7,8 @@ def test_top_level_names_resolve() -> None:
     for name in torchballet.__all__:
         assert hasattr(torchballet, name), name
     assert issubclass(torchballet.ParseError, torchballet.TorchballetError)
+    assert issubclass(torchballet.InitializationError, torchballet.TorchballetError)
+    assert "InitializationError" in torchballet.errors.__all__
 
 
 def test_reprs_are_short() -> None:

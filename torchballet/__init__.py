@@ -17,6 +17,7 @@ from torchballet.data.synthetic import synthetic_ballet, synthetic_ballet_clip
 from torchballet.data.video import iter_frames, read_video
 from torchballet.errors import (
     ConfigError,
+    InitializationError,
     NotFittedError,
     ParseError,
     ShapeError,
@@ -60,6 +61,7 @@ __all__ = [
     # errors
     "TorchballetError",
     "ConfigError",
+    "InitializationError",
     "NotFittedError",
     "ParseError",
     "ShapeError",

@@ -13,6 +13,7 @@ __all__ = [
     "ValueRangeError",
     "NotFittedError",
     "ConfigError",
+    "InitializationError",
 ]
 
 
@@ -55,3 +56,7 @@ class NotFittedError(TorchballetError, RuntimeError):
 
 class ConfigError(TorchballetError, ValueError):
     """An option or hyper-parameter is invalid."""
+
+
+class InitializationError(TorchballetError, ValueError):
+    """No dancer could be found to initialise from (constant frame, no person)."""

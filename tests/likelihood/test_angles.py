@@ -220,3 +220,11 @@ def test_tracker_follows_a_track_one_turn_away(seed: int) -> None:
         errs[wrap] = float(angle_residual(res.angles[0, 10:], truth[10:]).pow(2).mean().sqrt())
     assert errs[True] < 0.1, errs
     assert errs[False] > 0.5, errs
+
+
+def test_repr_is_short() -> None:
+    assert repr(AngleLikelihood(0.1)) == "AngleLikelihood(std=0.1, wrap=True, euler_alias=False)"
+    per_joint = AngleLikelihood(torch.tensor([[0.05] * 4, [0.2] * 4]), euler_alias=True)
+    assert repr(per_joint) == (
+        "AngleLikelihood(std=<(2, 4) in [0.05, 0.2]>, wrap=True, euler_alias=True)"
+    )

@@ -232,6 +232,14 @@ class AngleLikelihood(MeasurementModel):
         self.wrap = bool(wrap)
         self.euler_alias = bool(euler_alias)
 
+    def __repr__(self) -> str:
+        if self.std.numel() == 1:
+            std = f"{float(self.std):g}"
+        else:  # per joint: the shape and the range, never the whole tensor
+            lo, hi = float(self.std.min()), float(self.std.max())
+            std = f"<{tuple(self.std.shape)} in [{lo:g}, {hi:g}]>"
+        return f"AngleLikelihood(std={std}, wrap={self.wrap}, euler_alias={self.euler_alias})"
+
     def prepare(self, observations: torch.Tensor) -> torch.Tensor:
         """Check one time step's observations of the ``B`` sequences.
 
