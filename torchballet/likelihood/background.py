@@ -402,7 +402,6 @@ def update_background(
     *,
     rate: float,
     std_floor: float,
-    window: int = 5,
 ) -> BackgroundModel:
     """One running-average step over the pixels far from the estimate's silhouette.
 
@@ -419,7 +418,6 @@ def update_background(
         confidence: trust in the estimate per video in ``[0, 1]``, :math:`(B,)`.
         rate: update rate per frame in ``[0, 1]``.
         std_floor: least standard deviation per channel.
-        window: neighbourhood of the variance of newly seen pixels.
 
     Returns:
         the updated :class:`BackgroundModel`.
@@ -433,15 +431,16 @@ def update_background(
     away = away.detach().to(torch.float32)
     known = model.known
     w = away * conf * torch.maximum(torch.full_like(known, rate), 1.0 - known)  # (B, 1, H, W)
-    resid2 = (feats - model.mean).square()
-    fresh = local_variance(feats, window) + 2.0 * feature_noise_var(feats, model.noise)
-    target_var = known * resid2 + (1.0 - known) * fresh
-    mean = model.mean + w * (feats - model.mean)
-    # the variance never falls below the camera noise at the pixel's colour
-    least = feature_noise_var(mean, model.noise).clamp_(min=std_floor**2)
-    var = torch.maximum((1.0 - w) * model.var + w * target_var, least)
+    resid = feats - model.mean
+    # a pixel not seen before keeps its prior variance (the fill's, or the first frame's
+    # neighbourhood's): one residual says little about the spread
+    target_var = known * resid.square() + (1.0 - known) * model.var
+    mean = model.mean + w * resid
+    # (a running mean of squared residuals includes the camera noise: no noise floor)
+    var = ((1.0 - w) * model.var + w * target_var).clamp_(min=std_floor**2)
     new_known = known + away * conf * (1.0 - known)
-    frame_hist = colour_histogram(feats, away, _bins_of(model))[:, 0]
+    # the global histogram from every other row and column: a quarter of the work
+    frame_hist = colour_histogram(feats[..., ::2, ::2], away[..., ::2, ::2], _bins_of(model))[:, 0]
     h_rate = rate * conf.reshape(nb, 1) * (away.flatten(1).amax(1, keepdim=True))
     hist = (1.0 - h_rate) * model.histogram + h_rate * frame_hist
     return BackgroundModel(mean=mean, var=var, known=new_known, histogram=hist,

@@ -129,10 +129,11 @@ def update_foreground(
     check_shape(confidence, (nb, 2), "confidence")
     bins = _bins_of(model, features.shape[1])
     check_shape(inside, (nb, None, *features.shape[2:]), "inside")
-    weights = _limb_weights(inside)
-    frame = colour_histogram(features, weights, bins)
+    # every other row and column: a quarter of the work for a smoothed histogram
+    weights = _limb_weights(inside[..., ::2, ::2])
+    frame = colour_histogram(features[..., ::2, ::2], weights, bins)
     conf = confidence.detach().to(torch.float32).clamp(0.0, 1.0).repeat_interleave(2, dim=1)
-    ok = (conf >= min_confidence) & (weights.flatten(2).sum(-1) >= min_pixels)
+    ok = (conf >= min_confidence) & (4.0 * weights.flatten(2).sum(-1) >= min_pixels)
     w = (rate * conf * ok).unsqueeze(-1)  # (B, 4, 1)
     return AppearanceModel((1.0 - w) * model.histogram + w * frame)
 

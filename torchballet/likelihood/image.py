@@ -542,6 +542,8 @@ class ImageLikelihood(MeasurementModel):
         c = self.config
         if self.background_ is None or self.appearance_ is None:
             raise NotFittedError("ImageLikelihood.initialize must be called before update")
+        if not (c.needs_background or (c.kl_update and c.uses_kl)):
+            return  # nothing this configuration reads changes
         check_shape(observations, (None, 3, None, None), "observations")
         nb = observations.shape[0]
         check_shape(pose, (nb, 2, 4), "pose")
@@ -566,7 +568,6 @@ class ImageLikelihood(MeasurementModel):
         conf = confidence.detach().to(torch.float32)
         self.background_ = update_background(
             bg, features, away, conf.amin(1), rate=c.bg_rate, std_floor=c.bg_std_floor,
-            window=c.bg_window,
         )
         self.appearance_ = update_foreground(
             fg, features, inside, conf, rate=c.fg_rate, min_confidence=c.fg_min_confidence,

@@ -236,11 +236,12 @@ def colour_bin_index(features: torch.Tensor, bins: int) -> torch.Tensor:
     check_shape(features, (None, None, None, None), "features")
     if bins < 1:
         raise ConfigError(f"bins must be >= 1, got {bins}")
-    digit = (features.detach() * bins).long().clamp_(0, bins - 1)
+    # in float32 (exact for the few thousand joint bins), one conversion at the end
+    digit = (features.detach().to(torch.float32) * bins).floor_().clamp_(0, bins - 1)
     index = digit[:, 0]
     for c in range(1, features.shape[1]):
         index = index * bins + digit[:, c]
-    return index
+    return index.long()
 
 
 def _smooth_bins(hist: torch.Tensor, bins: int, n_channels: int) -> torch.Tensor:
@@ -262,7 +263,8 @@ def _smooth_bins(hist: torch.Tensor, bins: int, n_channels: int) -> torch.Tensor
 
 
 def colour_histogram(
-    features: torch.Tensor, weights: torch.Tensor, bins: int, *, smooth: bool = True
+    features: torch.Tensor, weights: torch.Tensor, bins: int, *, smooth: bool = True,
+    index: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Weighted joint colour histograms of images, one per weight map.
 
@@ -272,6 +274,7 @@ def colour_histogram(
             masks of ``M`` limbs); a map of all zeros gives the uniform histogram.
         bins: bins per channel (``bins ** C`` joint bins).
         smooth: blur the histogram over neighbouring bins (see :func:`histogram_density`).
+        index: :func:`colour_bin_index` of ``features`` if already computed.
 
     Returns:
         histograms summing to 1 with shape :math:`(B, M, bins ** C)`.
@@ -286,10 +289,12 @@ def colour_histogram(
     nb, nc = features.shape[:2]
     m = weights.shape[1]
     n_bins = bins**nc
-    index = colour_bin_index(features, bins).reshape(nb, 1, -1).expand(nb, m, -1)
+    if index is None:
+        index = colour_bin_index(features, bins)
+    flat = index.reshape(nb, 1, -1).expand(nb, m, -1)
     w = weights.detach().reshape(nb, m, -1).to(torch.float32)
     hist = torch.zeros(nb, m, n_bins, dtype=torch.float32, device=features.device)
-    hist.scatter_add_(2, index, w)
+    hist.scatter_add_(2, flat, w)
     if smooth:
         hist = _smooth_bins(hist, bins, nc)
     total = hist.sum(-1, keepdim=True)
