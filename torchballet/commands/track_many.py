@@ -1,7 +1,7 @@
 """``torchballet track-many VIDEO... --model m.pt --out DIR``: track many videos on Dask.
 
 Each video is tracked as ``torchballet track`` would track it and gets the same files,
-in ``DIR/<name>/`` (:func:`torchballet.track.many.output_names`), on a local cluster
+in ``DIR/<name>/`` (:func:`torchballet.commands.many.output_names`), on a local cluster
 of ``--workers`` processes or on the Dask cluster at ``--scheduler``. Rerunning the
 same command skips the finished videos. A video that fails is named on stderr and does
 not stop the others; the exit code is then 1 (2 for a mistake in the command itself).
@@ -20,7 +20,7 @@ __all__ = ["register", "run"]
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``track-many`` subcommand to ``subparsers`` (sets ``func`` to :func:`run`)."""
-    from torchballet.track.many_task import MAX_PARTICLES
+    from torchballet.commands._track_job import MAX_PARTICLES
 
     p = subparsers.add_parser(
         "track-many",
@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from torchballet.track.many import SUMMARY_FILE, TrackOptions, track_many
+    from torchballet.commands.many import SUMMARY_FILE, TrackOptions, track_many
 
     if args.scheduler is not None and args.workers is not None:
         print(

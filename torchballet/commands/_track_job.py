@@ -1,4 +1,4 @@
-"""The task a Dask worker runs for one video of :func:`torchballet.track.many.track_many`.
+"""The task a Dask worker runs for one video of :func:`torchballet.commands.many.track_many`.
 
 :func:`run_job` tracks one video exactly as ``torchballet track`` does and writes the
 same files into a temporary folder published as a unit, then the completion marker;
