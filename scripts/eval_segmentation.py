@@ -10,7 +10,8 @@ the true number of boundaries):
   for tuning: primitive boundaries within +-5 frames and the number of primitives,
   behaviours against the exercises;
 * ``cmu05``: CMU subject 05, all trials: primitives and instances per primitive
-  (tuning data).
+  (tuning data);
+* ``ballet``: synthetic ballet (tuning data): primitives within +-5 frames, words.
 
 Example:
     python scripts/eval_segmentation.py --data cmu86 exercises --json out.json
@@ -26,7 +27,12 @@ from pathlib import Path
 
 import torch
 
-from torchballet.evaluate.segmentation import evaluate_cmu05, evaluate_cmu86, evaluate_exercises
+from torchballet.evaluate.segmentation import (
+    evaluate_ballet,
+    evaluate_cmu05,
+    evaluate_cmu86,
+    evaluate_exercises,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,13 +40,17 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument(
-        "--data", nargs="+", default=["cmu86", "exercises"], choices=["cmu86", "exercises", "cmu05"]
+        "--data",
+        nargs="+",
+        default=["cmu86", "exercises"],
+        choices=["cmu86", "exercises", "cmu05", "ballet"],
     )
     ap.add_argument(
         "--cmu", default=str(Path(__file__).resolve().parents[1].parent / "shared/data/cmu")
     )
     ap.add_argument("--seeds", type=int, nargs="+", default=[2000], help="exercise family seeds")
     ap.add_argument("--n-sequences", type=int, default=4, help="exercise clips per seed")
+    ap.add_argument("--ballet-seeds", type=int, nargs="+", default=[1000, 1001])
     ap.add_argument("--fps86", type=float, default=30.0, help="CMU 86 resampling rate")
     ap.add_argument("--fps05", type=float, default=25.0, help="CMU 05 resampling rate")
     ap.add_argument("--words", action="store_true", help="MDL words as primitives (no grouping)")
@@ -68,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         results["exercises"] = [
             evaluate_exercises(s, args.n_sequences, options=options) for s in args.seeds
         ]
+    if "ballet" in args.data:
+        results["ballet"] = [evaluate_ballet(s, 10, options=options) for s in args.ballet_seeds]
     if "cmu05" in args.data:
         if (cmu / "05.asf").is_file():
             results["cmu05"] = evaluate_cmu05(cmu, fps=args.fps05, options=options)

@@ -258,15 +258,15 @@ def _clip(
     wide: list[tuple[int, int]] = []
     for lo, _ in rests[1:]:
         spans = [next((s, e) for s, e, _ in arm if s <= lo < e) for arm in segs]
-        rest = (max(s for s, _ in spans), min(e for _, e in spans) - 1)
-        windows.append(rest)
+        still = (max(s for s, _ in spans), min(e for _, e in spans) - 1)
+        windows.append(still)
         posed = [
             [(s, e) for s, e, lab in arm if lab.startswith("hold:") and lab != "hold:down"]
             for arm in segs
         ]
-        before = [e for arm in posed for s, e in arm if e <= rest[0]]
-        after = [s for arm in posed for s, e in arm if s > rest[1]]
-        wide.append((max(before, default=rest[0]), min(after, default=rest[1] + 1) - 1))
+        before = [e for arm in posed for s, e in arm if e <= still[0]]
+        after = [s for arm in posed for s, e in arm if s > still[1]]
+        wide.append((max(before, default=still[0]), min(after, default=still[1] + 1) - 1))
     bounds = [(lo + hi + 1) // 2 for lo, hi in windows]
     edges = [0] + bounds + [total]
     behaviours = [(edges[i], edges[i + 1], plan[i]) for i in range(len(plan))]

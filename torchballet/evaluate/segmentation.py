@@ -38,6 +38,7 @@ __all__ = [
     "arm_features",
     "boundaries_of",
     "boundary_scores",
+    "evaluate_ballet",
     "evaluate_cmu05",
     "evaluate_cmu86",
     "evaluate_exercises",
@@ -604,5 +605,58 @@ def evaluate_cmu05(
         "min_instances": min(counts.values()),
         "seen_fewer_than_3": sum(1 for v in counts.values() if v < 3),
         "names": [p.name for p in model.primitives],
+        "behaviour_counts": [len(s) for s in model.behaviour_segments],
+    }
+
+
+def evaluate_ballet(
+    seed: int = 1000,
+    n_sequences: int = 10,
+    *,
+    fps: float = 25.0,
+    tolerance: int = 5,
+    options: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Synthetic ballet (the tuning family): primitives against the true holds and moves.
+
+    Args:
+        seed: seed of :func:`~torchballet.data.synthetic.synthetic_ballet`.
+        n_sequences: clips.
+        fps: frame rate.
+        tolerance: boundary tolerance in frames.
+        options: :func:`~torchballet.learn.fit_clips` options.
+
+    Returns:
+        A plain dict: primitives (and true number), pooled boundary scores, MDL
+        words and their mean length, behaviours per clip, time.
+    """
+    import time
+
+    from torchballet.data.synthetic import synthetic_ballet
+    from torchballet.learn import fit_clips
+
+    clips = synthetic_ballet(n_sequences, fps=fps, seed=seed)
+    t0 = time.perf_counter()
+    model = fit_clips(clips, **(options or {}))
+    took = time.perf_counter() - t0
+    scores = [
+        boundary_scores(
+            boundaries_of(model.segments[2 * i + a]),
+            boundaries_of(c.segments[a]),
+            tolerance=tolerance,
+        )
+        for i, c in enumerate(clips)
+        for a in range(2)
+    ]
+    words = list(model.vocabulary)
+    return {
+        "seed": seed,
+        "frames": int(sum(c.n_frames for c in clips)),
+        "fit_s": took,
+        "primitives": model.n_primitives,
+        "true_primitives": len({lab for c in clips for arm in c.segments for _, _, lab in arm}),
+        "primitive_boundaries": pool_scores(scores),
+        "words": len(words),
+        "mean_word_letters": sum(len(w) for w in words) / max(1, len(words)),
         "behaviour_counts": [len(s) for s in model.behaviour_segments],
     }
