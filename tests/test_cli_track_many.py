@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tests.track.test_many import OPTS, make_inputs
+from tests.commands.test_many import OPTS, make_inputs
 from torchballet.commands import _io, track_many
 
 distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed")
