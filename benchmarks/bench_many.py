@@ -11,6 +11,8 @@ OpenMP wait policy are its own), best of ``--reps``. Sections (``--sections``):
   default (spinning) wait and under ``OMP_WAIT_POLICY=PASSIVE``, on the machine as it
   is and with another process busy on one core (a Python spin loop started here);
   the rule in :mod:`torchballet._threads` was chosen from this table.
+* ``malloc``: one thread with and without Dask's default worker environment variable
+  ``MALLOC_TRIM_THRESHOLD_=65536`` (which ``track_many`` leaves out), alternating pairs.
 * ``batching``: B = 1 against B = 4 and 8 videos in one ``Tracker.track`` call, as
   video-frames per second in total (target 2x at B = 4, 3x at B = 8).
 * ``step``: the same step at P = 512 and at P = 8 (its cost that does not scale with P)
@@ -90,14 +92,18 @@ def child(spec: dict) -> dict:
 
 #: Where a step's time goes: (label, file suffix, function name) of cProfile entries.
 PARTS = (
+    ("likelihood.initialize (once, per step share)", "likelihood/image.py", "initialize"),
     ("likelihood.prepare (per frame)", "likelihood/image.py", "prepare"),
     ("likelihood.update (appearance, per frame)", "likelihood/image.py", "update"),
     ("likelihood scoring", "track/tracker.py", "score"),
-    ("likelihood.confidence", "likelihood/image.py", "confidence"),
-    ("likelihood.posterior_mean", "likelihood/image.py", "posterior_mean"),
+    ("likelihood.confidence", "", "confidence"),
+    ("likelihood.posterior_mean", "", "posterior_mean"),
     ("dynamics.predict", "track/mixture.py", "predict"),
-    ("resampling", "track/resampling.py", "resample_if_needed"),
+    ("dynamics.primitive_probs + free_probs", "track/mixture.py", "primitive_probs"),
+    ("", "track/mixture.py", "free_probs"),
     ("reweight", "track/filter.py", "reweight"),
+    ("resampling", "track/resampling.py", "resample_if_needed"),
+    ("resampling gather", "track/filter.py", "gather_particles"),
 )
 
 
@@ -113,11 +119,13 @@ def profile_parts(tracker: object, video: torch.Tensor, init: torch.Tensor, n: i
     stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
     total = max(ct for (_f, _l, name), (_cc, _nc, _tt, ct, _c) in stats.items() if name == "track")
     out: dict[str, float] = {"whole step": round(1000 * total / n, 2)}
-    for label, suffix, func in PARTS:
+    label = ""
+    for part, suffix, func in PARTS:
+        label = part or label  # an empty label adds to the one before
         ct = sum(
             v[3] for (f, _l, name), v in stats.items() if name == func and f.endswith(suffix)
         )
-        out[label] = round(1000 * ct / n, 2)
+        out[label] = round(out.get(label, 0.0) + 1000 * ct / n, 2)
     named = sum(v for k, v in out.items() if k != "whole step")
     out["rest (tracker loop, Python)"] = round(out["whole step"] - named, 2)
     return out
@@ -157,7 +165,8 @@ def load() -> float:
 
 
 def section_threads(frames: str, reps: int, cores: int) -> dict:
-    base = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
+    drop = ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "MALLOC_TRIM_THRESHOLD_")
+    base = {k: v for k, v in os.environ.items() if k not in drop}
     out: dict[str, object] = {}
     for machine in ("as_is", "one_core_busy"):
         ctx = busy_core() if machine == "one_core_busy" else contextlib.nullcontext()
@@ -187,6 +196,25 @@ def section_profile(frames: str) -> dict:
         spec = {"b": 1, "p": p, "threads": 1, "reps": 1, "frames": frames, "profile": True}
         out[f"B1_P{p}_ms_per_step"] = run_child(spec)
     return out
+
+
+def section_malloc(frames: str, reps: int, pairs: int = 4) -> dict:
+    """One thread with and without Dask's default ``MALLOC_TRIM_THRESHOLD_=65536``."""
+    base = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    runs: dict[str, list[float]] = {"unset": [], "65536": []}
+    for i in range(pairs):  # alternating pairs: the machine's load drifts
+        for key in ("unset", "65536") if i % 2 == 0 else ("65536", "unset"):
+            env = dict(base, OMP_NUM_THREADS="1")
+            if key != "unset":
+                env["MALLOC_TRIM_THRESHOLD_"] = key
+            spec = {"b": 1, "p": 512, "threads": 1, "reps": reps, "frames": frames}
+            runs[key].append(run_child(spec, env=env)["fps"])
+    med = {k: sorted(v)[len(v) // 2] for k, v in runs.items()}
+    return {
+        "fps_runs": runs,
+        "median_fps": med,
+        "slowdown_with_trim": round(med["unset"] / med["65536"], 2),
+    }
 
 
 def section_batching(frames: str, reps: int) -> dict:
@@ -303,8 +331,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer frames and repetitions")
     ap.add_argument("--reps", type=int, default=None, help="repetitions per timing (best of)")
     ap.add_argument(
-        "--sections", nargs="+", default=["profile", "threads", "batching", "step", "workers"],
-        choices=["profile", "threads", "batching", "step", "workers"],
+        "--sections", nargs="+",
+        default=["profile", "threads", "malloc", "batching", "step", "workers"],
+        choices=["profile", "threads", "malloc", "batching", "step", "workers"],
     )
     ap.add_argument(
         "--old", default=OLD_REV, help="git revision of the old step (default %(default)s)"
@@ -345,6 +374,8 @@ def main() -> None:
             out["profile"] = section_profile(fpath)
         if "threads" in args.sections:
             out["threads"] = section_threads(fpath, reps, cores)
+        if "malloc" in args.sections:
+            out["malloc"] = section_malloc(fpath, reps)
         if "batching" in args.sections:
             out["batching"] = section_batching(fpath, reps)
         if "step" in args.sections:
