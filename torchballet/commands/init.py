@@ -6,10 +6,12 @@ clicked (``--keypoints kp.json``) with
 :func:`~torchballet.track.initialize.initialize_from_keypoints`, and writes into
 ``--out``:
 
-* ``init.json``: ``{"angles": [[4 right-arm], [4 left-arm]], "units": "rad", "frame",
-  "method", "score", "low_score", "keypoints", "terms"}``; the angles are the
+* ``init.json``: ``{"angles": [[4 right-arm], [4 left-arm]], "units": "rad"}``, the
   package's convention (arm 0 right, arm 1 left mirrored; shoulder rx, ry, rz,
-  elbow), the file is what ``torchballet track --init`` reads;
+  elbow), exactly what ``torchballet track --init`` reads;
+* ``init_fit.json``: how the pose was found: ``frame``, ``method`` (``"auto"`` or
+  ``"keypoints"``), ``score`` in ``[0, 1]``, ``low_score``, ``keypoints`` (shoulder,
+  elbow, wrist pixels per arm) and ``terms`` (the fit's parts);
 * ``camera.json``: ``{"scale": pixels per metre, "center": [cx, cy] pixels of the
   neck base, "yaw_degrees", "image_size": [H, W]}`` (:func:`read_camera_json`);
 * ``init.png``: the frame with the fitted model drawn on it, to check by eye.
@@ -43,7 +45,7 @@ __all__ = [
 ]
 
 #: The files ``init`` writes into ``--out``.
-OUTPUT_FILES = ("init.json", "camera.json", "init.png")
+OUTPUT_FILES = ("init.json", "init_fit.json", "camera.json", "init.png")
 #: Largest keypoint or camera file read (a few numbers).
 MAX_JSON_BYTES = 100_000
 _JOINTS = ("shoulder", "elbow", "wrist")
@@ -211,11 +213,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         init = initialize_from_keypoints(keypoints, body, (h, w), yaw=yaw, model=model)
         method = "keypoints"
-    doc = {"frame": args.frame, "method": method, "video": str(video), **init.to_dict()}
+    fit = {"frame": args.frame, "method": method, "video": str(video), **init.to_dict()}
+    pose = {"angles": fit.pop("angles"), "units": fit.pop("units")}
     overlay = draw_overlay(frame[None], init.angles, body, init.camera)[0]
     with plan.staged() as staged:
         d = staged[out]
-        (d / "init.json").write_text(json.dumps(doc, indent=1))
+        (d / "init.json").write_text(json.dumps(pose, indent=1))
+        (d / "init_fit.json").write_text(json.dumps(fit, indent=1))
         (d / "camera.json").write_text(json.dumps(camera_to_dict(init.camera, (h, w)), indent=1))
         _write_png(d / "init.png", overlay)
     print(f"initialised on frame {args.frame} ({method}): score {init.score:.2f}; wrote "

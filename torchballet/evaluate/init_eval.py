@@ -24,6 +24,7 @@ from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
 from torchballet.learn.model import MotionModel
+from torchballet.track.initialize import InitConfig
 
 __all__ = [
     "InitEvalConfig",
@@ -54,6 +55,7 @@ class InitEvalConfig:
         lost_pct: a frame is lost when its error exceeds this % of the arm length.
         target_first_pct: the first-frame target of issue 12 (% of arm length).
         target_track_pct: the tracking target of issue 12 (% of arm length).
+        init: the initialisation's configuration (``None``: its defaults).
     """
 
     height: int = 240
@@ -68,6 +70,7 @@ class InitEvalConfig:
     lost_pct: float = 15.0
     target_first_pct: float = 5.0
     target_track_pct: float = 6.0
+    init: InitConfig | None = None
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
@@ -152,7 +155,7 @@ def evaluate_case(
     truth_kp = keypoints_2d(truth, body, cam)
     arm_px = body.arm_length * cam.scale
     t0 = time.perf_counter()
-    init = initialize(frames[0], model, body)
+    init = initialize(frames[0], model, body, config=cfg.init)
     init_s = time.perf_counter() - t0
     default = Camera.fit_to_image(body, cfg.height, cfg.width)
     base_pose = baseline_pose(model)

@@ -123,7 +123,8 @@ class InitConfig:
             fully in the score; below, the score falls in proportion.
         min_size: smallest frame side accepted, pixels.
         min_contrast: smallest standard deviation of a frame's pixel values accepted.
-        min_person_area: smallest share of the frame the dancer's template may cover.
+        min_contrast_nats: least template-search gain per template pixel (nats) for
+            a dancer to count as found.
         likelihood: the image-likelihood configuration whose edge term is read; by
             default one that learns nothing from the frame (no width fit, no
             background contrast): at initialisation the pose it would learn at is
@@ -153,7 +154,7 @@ class InitConfig:
     contrast_level: float = 80.0
     min_size: int = 32
     min_contrast: float = 0.01
-    min_person_area: float = 0.003
+    min_contrast_nats: float = 0.3
     likelihood: ImageLikelihoodConfig = field(default_factory=lambda: _EDGE_ONLY)
 
     def __post_init__(self) -> None:
@@ -174,7 +175,7 @@ class InitConfig:
                 f"InitConfig.scale_range must be 0 < low <= high, got {low, high}")
         if not 0 < self.border < 0.5:
             raise ConfigError(f"InitConfig.border must be in (0, 0.5), got {self.border}")
-        for name in ("edge_weight", "learning_rate", "min_contrast", "min_person_area"):
+        for name in ("edge_weight", "learning_rate", "min_contrast", "min_contrast_nats"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"InitConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -878,9 +879,16 @@ def _gradient_steps(angles: torch.Tensor, s0: torch.Tensor, c0: torch.Tensor, gr
     log_s = torch.zeros(len(s0), requires_grad=True)
     shift = torch.zeros(len(s0), 2, requires_grad=True)  # metres at the initial scale
 
+    limit = torch.tensor([grid.u[-1] + grid.f / 2, grid.v[-1] + grid.f / 2])
+
     def camera_of() -> tuple[torch.Tensor, torch.Tensor]:
+        if fixed_camera:
+            return s0, c0
         scale = (s0.log() + log_s).clamp(lo, hi).exp()
-        return scale, c0 + s0.unsqueeze(-1) * shift
+        # the neck base stays in the frame (the likelihood refuses a centre outside)
+        center = torch.minimum(torch.maximum(c0 + s0.unsqueeze(-1) * shift,
+                                             torch.zeros(2)), limit - 1.0)
+        return scale, center
 
     groups = [(angles, lr)]
     if not fixed_camera:
@@ -1045,7 +1053,7 @@ def initialize(
     grid = _Grid(logit, x, cfg.grid_size)
     if camera is None:
         found = _camera_candidates(grid, body, yaw, base, cfg, cfg.n_cameras)
-        _check_person(found, body, h, w, cfg)
+        _check_person(found, grid, cfg)
         cameras = [(cam, b) for _, cam, b in found]
     else:
         cameras = [(camera, _torso_for_camera(grid, body, camera, cfg))]
@@ -1057,6 +1065,8 @@ def initialize(
     if cfg.refine_steps > 0:
         fine = _Grid(logit, x, cfg.refine_grid_size)
         best = _refine(x, grid, fine, fits, cfg, camera is not None, base)
+    if camera is not None:
+        best.camera = camera  # exactly the one given, not its float32 round trip
     terms = _agreement(grid, best, best.body)
     terms["torso_width"] = best.body.torso_half_width / body.torso_half_width
     fine_grid = _Grid(logit, x, cfg.refine_grid_size)
@@ -1080,16 +1090,27 @@ def initialize(
     )
 
 
-def _check_person(found: list[tuple[float, Camera, _Figure]], body: ArmBody, h: int, w: int,
+def _check_person(found: list[tuple[float, Camera, _Figure]], grid: _Grid,
                   cfg: InitConfig) -> None:
-    """Raise when no template placement separates any colours from the rest of the frame."""
-    if not found or found[0][0] <= 0:
-        raise InitializationError(
-            "no person found: no place in the frame where a dancer-sized figure (head, "
-            "neck, torso) differs in colour from its surroundings; is the dancer in view "
-            "and at least a tenth of the frame's height?"
-        )
-    del body, h, w, cfg
+    """Raise when no template placement separates the frame's colours.
+
+    The template search's gain is a log-likelihood ratio in nats; per grid pixel of
+    the template, a dancer who stands out gains nats (her colours are rare outside
+    her), while noise or an even backdrop gains only the few nats by which any
+    histogram fits its own samples.
+    """
+    if found:
+        score, cam, fig = found[0]
+        boxes, _ = _template_boxes(fig, cam.yaw)
+        area = float(((boxes[:, 1] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 2])).sum())
+        pixels = area * (cam.scale / grid.f) ** 2
+        if score / max(pixels, 1.0) >= cfg.min_contrast_nats:
+            return
+    raise InitializationError(
+        "no person found: no place in the frame where a dancer-sized figure (head, "
+        "neck, torso) differs in colour from its surroundings; is the dancer in view "
+        "and at least a tenth of the frame's height?"
+    )
 
 
 # ------------------------------------------------------------------ from keypoints
@@ -1226,7 +1247,8 @@ def initialize_from_keypoints(
         opt.step((residual(a, s, c) + prior(a)).sum())
     with torch.no_grad():
         s, c = cam_of()
-        cam = Camera(scale=float(s[0]), center=(float(c[0, 0]), float(c[0, 1])), yaw=yaw)
+        cam = camera if camera is not None else Camera(
+            scale=float(s[0]), center=(float(c[0, 0]), float(c[0, 1])), yaw=yaw)
         angles = a.detach()[0]
         pred = keypoints_2d(angles, body, cam)
         rms = float(((pred - kp) ** 2).sum(-1).mean().sqrt())
