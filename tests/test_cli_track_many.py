@@ -7,16 +7,13 @@ import json
 import pytest
 
 from tests.commands.test_many import OPTS, make_inputs
-from torchballet.commands import _io, track_many
+from torchballet.cli import main
 
 distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed")
 
 
 def run_cli(argv: list[str]) -> int:
-    parser = _io.OneLineParser(prog="torchballet")
-    track_many.register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return _io.run_command(args.command, args.func, args)
+    return main(argv)
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +95,12 @@ def test_cli_track_many_exception_one_line(inputs, tmp_path, address, capsys, wh
     assert err.count("\n") == 1 and err.startswith("torchballet track-many: error:")
     assert "nothing" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_track_many_listed_in_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "track-many" in capsys.readouterr().out
 
 
 def test_cli_track_many_bad_workers(capsys):
