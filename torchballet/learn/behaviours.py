@@ -536,7 +536,9 @@ def find_behaviours(
     n = int(feats.shape[0])
     gram = rbf_gram(feats)
     min_size = max(1, math.ceil(cfg.min_s * fps / step))
-    d_max = min(cfg.max_behaviours, n // min_size)
+    # A clip shorter than one behaviour is one behaviour (and min_size at most n).
+    min_size = min(min_size, max(1, n))
+    d_max = max(1, min(cfg.max_behaviours, n // min_size))
     block = max(1, round(cfg.block_s * fps / step))
     scatter, bounds = kernel_changepoints(gram, d_max, min_size)
     c = shuffle_penalty(

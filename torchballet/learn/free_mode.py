@@ -216,5 +216,7 @@ def fit_free_mode(
 
     from torchballet.learn.estimator import fit_clips
 
-    stats = estimate_free_mode(clips, lambda cs: fit_clips(cs, **fit_options))
+    # The fold refits need the primitives only, not the behaviour level.
+    options = {**fit_options, "behaviours": False}
+    stats = estimate_free_mode(clips, lambda cs: fit_clips(cs, **options))
     return dataclasses.replace(model, free_mode=stats)
