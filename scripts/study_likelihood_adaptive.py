@@ -61,6 +61,7 @@ CONFIGS: dict[str, ImageLikelihoodConfig] = {
     "new_no_widths": replace(_NEW, fit_widths=False),
     "new_torso_excluded": replace(_NEW, bg_exclude_torso=True),
     "new_no_gain": replace(_NEW, gain_compensation=False),
+    "new_full_res": replace(_NEW, model_stride=1),
 }
 
 
@@ -173,7 +174,8 @@ def real_video_diagnostic(path: str, png: str, later: int, n_frames: int) -> dic
     pose = fit_pose_to_keypoints(REAL_KEYPOINTS, body, REAL_CAMERA)
     lik = ImageLikelihood(body, REAL_CAMERA)
     lik.initialize(video[:1], pose[None])
-    probs = lik.foreground_probability(video[[0, later]])
+    probs = lik.foreground_probability(video[[0, later]])  # at the models' resolution
+    probs = torch.nn.functional.interpolate(probs, size=video.shape[-2:], mode="nearest")
     rgb = (video[[0, later]].permute(0, 2, 3, 1).numpy() * 255).astype(np.uint8)
     grey = (probs[:, 0].numpy() * 255).astype(np.uint8)
     tiles = [np.concatenate([rgb[k][..., ::-1], np.repeat(grey[k][..., None], 3, -1)], 1)
@@ -184,12 +186,21 @@ def real_video_diagnostic(path: str, png: str, later: int, n_frames: int) -> dic
         cv2.putText(sheet, label, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
         cv2.putText(sheet, "P(arm)", (rgb.shape[2] + 8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
                     (0, 0, 255), 1)
-    cv2.imwrite(png, sheet)
+    cv2.imwrite(png, cv2.resize(sheet, None, fx=0.6, fy=0.6, interpolation=cv2.INTER_AREA))
     assert lik.radius_scale_ is not None
+    from torchballet.likelihood.background import limb_masks
+
+    h, w = video.shape[-2:]
+    arms = limb_masks(pose[None], body, REAL_CAMERA, h, w, grow=-1.0,
+                      radius_scale=lik.radius_scale_)[0, :4].any(0)
+    border = torch.ones(h, w, dtype=torch.bool)
+    border[h // 5 : -h // 5, w // 5 : -w // 5] = False
     return {
         "video": path, "png": png, "frames": [0, later], "pose_frame0": pose.tolist(),
         "radius_scale": lik.radius_scale_[0].tolist(),
         "mean_probability": [round(float(p.mean()), 4) for p in probs],
+        "arm_probability_frame0": round(float(probs[0, 0][arms].mean()), 4),
+        "border_probability": [round(float(p[0][border].mean()), 4) for p in probs],
     }
 
 

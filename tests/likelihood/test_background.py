@@ -188,3 +188,19 @@ def test_local_variance_of_flat_and_noisy_regions():
     flat = torch.full((1, 3, 10, 10), 0.5)
     assert float(local_variance(flat, 5).max()) < 1e-10
     assert torch.equal(local_variance(flat, 1), torch.zeros_like(flat))
+
+
+def test_reduced_masks_match_reduced_frames():
+    """A mask drawn at stride 2 is the full mask's 2x2 majority, up to its boundary."""
+    from torchballet.likelihood.background import reduce_frames
+
+    cam = Camera.fit_to_image(BODY, 240, 320)
+    full = limb_masks(POSE[None], BODY, cam, 240, 320)[0, :4].any(0).float()
+    half = limb_masks(POSE[None], BODY, cam, 120, 160, stride=2)[0, :4].any(0).float()
+    pooled = reduce_frames(full[None, None], 2)[0, 0]
+    agree = ((pooled > 0.5) == (half > 0.5)).float().mean()
+    assert float(agree) > 0.995
+    assert abs(float(half.sum()) * 4 / float(full.sum()) - 1.0) < 0.1  # boundary pixels
+    box = torso_mask(BODY, cam, 120, 160, stride=2)[0, 0].float()
+    pooled_box = reduce_frames(torso_mask(BODY, cam, 240, 320).float(), 2)[0, 0]
+    assert float(((pooled_box > 0.5) == (box > 0.5)).float().mean()) > 0.995

@@ -60,10 +60,14 @@ def test_smoke(fitted):
     assert terms.edge_limbs.shape == terms.texture_limbs.shape == (2, 5, 4)
     assert terms.length_ratio.shape == (2, 5, 4)
     assert lik.reference_ is not None and lik.reference_.shape == (1, 4, 6, 27)
-    assert lik.background_ is not None and lik.background_.mean.shape == (1, 3, H, W)
+    h, w = H // 2, W // 2  # the models work at half resolution by default
+    assert lik.background_ is not None and lik.background_.mean.shape == (1, 3, h, w)
     assert lik.appearance_ is not None and lik.appearance_.histogram.shape == (1, 4, 512)
-    assert obs.log_ratio is not None and obs.log_ratio.shape == (2, 4, H, W)
-    assert obs.foreground is not None and obs.foreground.shape == (2, 1, H, W)
+    assert obs.log_ratio is not None and obs.log_ratio.shape == (2, 4, h, w)
+    assert obs.foreground is not None and obs.foreground.shape == (2, 1, h, w)
+    full = lik.with_config(ImageLikelihoodConfig(model_stride=1))
+    full.initialize(frame[None], POSE[None])
+    assert full.prepare(frame[None]).log_ratio.shape == (1, 4, H, W)
 
 
 def test_exception(fitted):
@@ -80,7 +84,7 @@ def test_exception(fitted):
     with pytest.raises(ShapeError):
         lik.update(frame[None], POSE[None], torch.ones(1, 3))
     with pytest.raises(ShapeError):
-        lik.prepare(torch.zeros(1, 3, H + 1, W))  # not the size it was initialised on
+        lik.prepare(torch.zeros(1, 3, H + 4, W))  # not the size it was initialised on
     kl_obs = lik.with_config(ImageLikelihoodConfig(texture_model="kl")).prepare(frame[None])
     with pytest.raises(ShapeError, match="ratio"):
         lik.log_likelihood(POSE[None, None], kl_obs)
@@ -111,7 +115,8 @@ def test_exception(fitted):
     with pytest.raises(ConfigError, match="ratio, kl"):
         ImageLikelihoodConfig(texture_model="chi2")
     for bad in ({"bg_rate": 1.5}, {"fg_uniform": 0.0}, {"colour_bins": 1}, {"bg_window": 4},
-                {"bg_inpaint_weight": 1.0}, {"width_scales": ()}, {"ratio_clip": 0.0}):
+                {"bg_inpaint_weight": 1.0}, {"width_scales": ()}, {"ratio_clip": 0.0},
+                {"model_stride": 0}):
         with pytest.raises(ConfigError):
             ImageLikelihoodConfig(**bad)
 

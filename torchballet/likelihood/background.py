@@ -44,6 +44,8 @@ __all__ = [
     "BackgroundModel",
     "limb_masks",
     "torso_mask",
+    "reduced_grid",
+    "reduce_frames",
     "local_variance",
     "noise_std",
     "feature_noise_var",
@@ -140,6 +142,7 @@ def limb_masks(
     *,
     grow: float = 0.0,
     radius_scale: torch.Tensor | None = None,
+    stride: int = 1,
 ) -> torch.Tensor:
     """Pixels inside each projected limb and hand, grown (or shrunk) by ``grow`` pixels.
 
@@ -158,6 +161,9 @@ def limb_masks(
         grow: pixels added to every radius (negative: removed).
         radius_scale: factors on the four limbs' radii per video, :math:`(B, 4)`
             (e.g. fitted to the video's limb widths); ``None`` keeps the body's.
+        stride: the masks are for frames reduced ``stride`` times by averaging
+            ``stride x stride`` blocks (see :func:`reduced_grid`); ``height``, ``width``
+            are the reduced sizes, ``grow`` stays in full-resolution pixels.
 
     Returns:
         boolean masks with shape :math:`(B, 6, H, W)`: right upper arm, right forearm,
@@ -177,6 +183,7 @@ def limb_masks(
         check_shape(radius_scale, (nb, 4), "radius_scale")
         r[:, :4] *= radius_scale.detach().to(torch.float32).cpu().unsqueeze(-1)
     r = r + grow
+    a, b, r = reduced_grid(a, stride), reduced_grid(b, stride), r / stride
     d = b - a
     length = torch.sqrt((d * d).sum(-1, keepdim=True)).clamp(min=1e-6)
     normal = torch.stack([-d[..., 1], d[..., 0]], dim=-1) / length  # (B, 6, 2)
@@ -202,8 +209,23 @@ def limb_masks(
     return torch.from_numpy(out.astype(bool)).to(pose.device)
 
 
+def reduced_grid(points: torch.Tensor, stride: int) -> torch.Tensor:
+    """Full-resolution pixel coordinates ``(..., 2)`` in a frame reduced ``stride`` times.
+
+    Reduced pixel ``j`` averages full pixels ``stride * j .. stride * j + stride - 1``,
+    so its centre lies at full coordinate ``stride * j + (stride - 1) / 2``.
+
+    Example:
+        >>> reduced_grid(torch.tensor([0.5, 2.5]), 2)
+        tensor([0., 1.])
+    """
+    if stride == 1:
+        return points
+    return (points - 0.5 * (stride - 1)) / stride
+
+
 def torso_mask(
-    body: ArmBody, camera: Camera, height: int, width: int, grow: float = 0.0
+    body: ArmBody, camera: Camera, height: int, width: int, grow: float = 0.0, stride: int = 1
 ) -> torch.Tensor:
     """Pixels inside the body model's torso box grown by ``grow`` pixels.
 
@@ -215,7 +237,8 @@ def torso_mask(
         camera: the camera.
         height: image height ``H``.
         width: image width ``W``.
-        grow: pixels added on every side.
+        grow: pixels added on every side (full resolution).
+        stride: as in :func:`limb_masks`.
 
     Returns:
         a boolean mask with shape :math:`(1, 1, H, W)`.
@@ -226,12 +249,30 @@ def torso_mask(
         torch.Size([1, 1, 48, 64])
     """
     corners = torso_lines(body, camera)[:, 0]  # (4, 2): the box's corners
-    lo = corners.amin(0) - grow
-    hi = corners.amax(0) + grow
+    lo = reduced_grid(corners.amin(0) - grow, stride)
+    hi = reduced_grid(corners.amax(0) + grow, stride)
     ys = torch.arange(height, dtype=torch.float32).reshape(height, 1)
     xs = torch.arange(width, dtype=torch.float32).reshape(1, width)
     inside = (xs >= lo[0]) & (xs <= hi[0]) & (ys >= lo[1]) & (ys <= hi[1])
     return inside[None, None]
+
+
+def reduce_frames(frames: torch.Tensor, stride: int) -> torch.Tensor:
+    """Average ``stride x stride`` pixel blocks (the last partial ones dropped).
+
+    The background and colour models work at this reduced resolution: a quarter of
+    the per-frame arithmetic at ``stride = 2``, and half the pixel noise.
+
+    Args:
+        frames: shape :math:`(B, C, H, W)`.
+        stride: block size (1: unchanged).
+
+    Returns:
+        shape :math:`(B, C, H // stride, W // stride)`.
+    """
+    if stride == 1:
+        return frames
+    return F.avg_pool2d(frames, stride)
 
 
 def noise_std(frames: torch.Tensor) -> torch.Tensor:

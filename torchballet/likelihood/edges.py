@@ -227,7 +227,8 @@ def segments_from_edges(
 
 
 def contrast_weights(
-    segments: SegmentSet, probability: torch.Tensor, *, offset: float = 3.0, n_points: int = 5
+    segments: SegmentSet, probability: torch.Tensor, *, offset: float = 3.0, n_points: int = 5,
+    stride: int = 1,
 ) -> torch.Tensor:
     """How much each segment separates foreground from background.
 
@@ -242,6 +243,8 @@ def contrast_weights(
         probability: foreground probability per pixel, shape :math:`(B, 1, H, W)`.
         offset: distance of the side points from the segment, pixels.
         n_points: points along each segment.
+        stride: the map is of frames reduced ``stride`` times (averaged
+            ``stride x stride`` blocks); segments and offset stay in full pixels.
 
     Returns:
         weights in ``[0, 1]`` with shape :math:`(B, S)` (0 for padding).
@@ -270,7 +273,10 @@ def contrast_weights(
     both = pts[None] + side * offset * normal[None, :, :, None]  # (2, B, S, n, 2)
     scale = torch.tensor([2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=seg.dtype,
                          device=seg.device)
-    grid = (both.permute(1, 0, 2, 3, 4).reshape(nb, 1, 2 * ns * n_points, 2)) * scale - 1.0
+    pts_all = both.permute(1, 0, 2, 3, 4).reshape(nb, 1, 2 * ns * n_points, 2)
+    if stride != 1:
+        pts_all = (pts_all - 0.5 * (stride - 1)) / stride
+    grid = pts_all * scale - 1.0
     vals = F.grid_sample(probability, grid, mode="bilinear", padding_mode="border",
                          align_corners=True).reshape(nb, 2, ns, n_points)
     contrast = (vals[:, 0] - vals[:, 1]).abs().mean(-1)

@@ -222,7 +222,8 @@ def gaussian_blur(maps: torch.Tensor, sigma: float) -> torch.Tensor:
 
 
 def ratio_texture_log_likelihood(
-    log_ratio: torch.Tensor, samples: torch.Tensor, *, weight: float = 1.0, clip: float = 3.0
+    log_ratio: torch.Tensor, samples: torch.Tensor, *, weight: float = 1.0, clip: float = 3.0,
+    stride: int = 1,
 ) -> torch.Tensor:
     """Per-limb texture log-likelihood: clipped block means of the log ratio, summed.
 
@@ -231,6 +232,9 @@ def ratio_texture_log_likelihood(
         samples: block sample points in pixels, :math:`(B, P, 4, n_blocks, n_samples, 2)`.
         weight: weight of the texture term.
         clip: soft bound on each block's mean log ratio.
+        stride: the maps are of frames reduced ``stride`` times
+            (:func:`~torchballet.likelihood.background.reduce_frames`); the samples
+            stay in full-resolution pixels.
 
     Returns:
         log-likelihood with shape :math:`(B, P, 4)`, differentiable in ``samples``.
@@ -251,6 +255,8 @@ def ratio_texture_log_likelihood(
     )
     # One map per (video, limb), each read at its own limb's samples.
     grid = samples.transpose(1, 2).reshape(nb * N_LIMBS, 1, npart * n_blocks * ns, 2)
+    if stride != 1:
+        grid = (grid - 0.5 * (stride - 1)) / stride
     grid = grid * scale - 1.0
     maps = log_ratio.to(grid.dtype).reshape(nb * N_LIMBS, 1, h, w)
     vals = F.grid_sample(maps, grid, mode="bilinear", padding_mode="zeros", align_corners=True)

@@ -40,6 +40,7 @@ from torchballet.likelihood.background import (
     fit_background,
     limb_masks,
     noise_std,
+    reduce_frames,
     select_videos,
     torso_mask,
     update_background,
@@ -138,6 +139,9 @@ class ImageLikelihoodConfig:
             colour models to be updated.
         fg_inset: only pixels deeper than this inside a limb (pixels) train its
             colour model.
+        model_stride: the background and colour models, the log-ratio and foreground
+            maps work on frames reduced this many times (averaged ``s x s`` blocks): a
+            quarter of their per-frame cost at 2; 1 is full resolution.
         kl_update: also blend the ``"kl"`` term's reference blocks towards the
             estimate's blocks in :meth:`ImageLikelihood.update` (at ``fg_rate``, under the
             same confidence rule); off: the paper's appearance fixed at the first frame.
@@ -199,6 +203,7 @@ class ImageLikelihoodConfig:
     fg_rate: float = 0.1
     fg_min_confidence: float = 0.5
     kl_update: bool = False
+    model_stride: int = 2
     fg_inset: float = 1.0
     ratio_weight: float = 1.0
     ratio_clip: float = 3.0
@@ -267,6 +272,9 @@ class ImageLikelihoodConfig:
             if not ((0.0 <= value if zero_ok else 0.0 < value) and value <= 1.0):
                 low = "0 <=" if zero_ok else "0 <"
                 raise ConfigError(f"ImageLikelihoodConfig.{name} must be {low} x <= 1, got {value}")
+        if self.model_stride < 1:
+            raise ConfigError(f"ImageLikelihoodConfig.model_stride must be >= 1, got "
+                              f"{self.model_stride}")
         if self.colour_bins < 2 or self.bg_window < 1 or self.bg_window % 2 == 0:
             raise ConfigError(
                 f"need colour_bins >= 2 and an odd bg_window >= 1, got {self.colour_bins}, "
@@ -312,9 +320,10 @@ class Observation:
         features: colour features ``(r, g, intensity)``, shape :math:`(B, 3, H, W)`.
         edges: the Canny edge map, shape :math:`(B, 1, H, W)`.
         log_ratio: per-limb foreground / background log-likelihood ratio of every
-            pixel, shape :math:`(B, 4, H, W)` (``None`` for the ``"kl"`` texture term).
-        foreground: probability that a pixel shows an arm, shape :math:`(B, 1, H, W)`
-            (``None`` without the background model).
+            pixel at the models' resolution, shape :math:`(B, 4, H / s, W / s)` with
+            ``s = model_stride`` (``None`` for the ``"kl"`` texture term).
+        foreground: probability that a pixel shows an arm, shape
+            :math:`(B, 1, H / s, W / s)` (``None`` without the background model).
     """
 
     segments: SegmentSet
@@ -507,17 +516,19 @@ class ImageLikelihood(MeasurementModel):
         proj = self.project(pose[:, None])
         hist = block_histograms(features, proj.samples, c.bins)  # (B, 1, 4, nb, n)
         self.reference_ = hist[:, 0].detach()
-        h, w = features.shape[-2:]
+        reduced = reduce_frames(first_observation.to(torch.float32), c.model_stride)
+        model_features = colour_features(reduced)
+        h, w = model_features.shape[-2:]
         seen, inside = self._masks(pose, h, w, self.radius_scale_)
         trusted = None
         if c.bg_exclude_torso:  # the torso box's fill would come from legs and neck
             trusted = 1.0 - self._torso(h, w).expand_as(seen)
         self.background_ = fit_background(
-            features, seen, noise_std(first_observation), bins=c.colour_bins,
+            model_features, seen, noise_std(reduced), bins=c.colour_bins,
             std_floor=c.bg_std_floor, window=c.bg_window, inpaint_weight=c.bg_inpaint_weight,
             trusted_fill=trusted,
         )
-        self.appearance_ = fit_foreground(features, inside, bins=c.colour_bins)
+        self.appearance_ = fit_foreground(model_features, inside, bins=c.colour_bins)
 
     def update(
         self, observations: torch.Tensor, pose: torch.Tensor, confidence: torch.Tensor
@@ -550,13 +561,14 @@ class ImageLikelihood(MeasurementModel):
         check_shape(confidence, (nb, 2), "confidence")
         check_finite(pose, "pose")
         check_finite(confidence, "confidence")
-        features = self._features(observations)
+        full = self._features(observations)
+        features = self._model_features(observations)
         h, w = features.shape[-2:]
         bg = select_videos(self.background_, nb)
         if tuple(bg.mean.shape[-2:]) != (h, w):
             raise ShapeError(
-                f"frames are {h}x{w} but the likelihood was initialised on "
-                f"{bg.mean.shape[-2]}x{bg.mean.shape[-1]} frames"
+                f"frames are {observations.shape[-2]}x{observations.shape[-1]} but the "
+                f"likelihood was initialised on frames of another size"
             )
         fg = self.appearance_
         if fg.batch_size == 1 and nb > 1:
@@ -575,7 +587,7 @@ class ImageLikelihood(MeasurementModel):
         if c.kl_update and c.uses_kl and self.reference_ is not None:
             ref = self.reference_.expand(nb, *self.reference_.shape[1:])
             proj = self.project(pose.detach().to(torch.float32)[:, None])
-            blocks = block_histograms(features, proj.samples, c.bins)[:, 0]  # (B, 4, nb, n)
+            blocks = block_histograms(full, proj.samples, c.bins)[:, 0]  # (B, 4, nb, n)
             arm = conf.repeat_interleave(2, dim=1)  # (B, 4)
             share = (c.fg_rate * arm * (arm >= c.fg_min_confidence)).reshape(nb, 4, 1, 1)
             self.reference_ = (1.0 - share) * ref + share * blocks
@@ -583,7 +595,8 @@ class ImageLikelihood(MeasurementModel):
     def _torso(self, height: int, width: int) -> torch.Tensor:
         """The torso box grown by the background margin, :math:`(1, 1, H, W)` float."""
         margin = self.config.bg_margin * self._radius_px()
-        return torso_mask(self.body, self.camera, height, width, grow=margin).to(torch.float32)
+        return torso_mask(self.body, self.camera, height, width, grow=margin,
+                          stride=self.config.model_stride).to(torch.float32)
 
     def _masks(
         self, pose: torch.Tensor, height: int, width: int, scale: torch.Tensor | None
@@ -596,12 +609,13 @@ class ImageLikelihood(MeasurementModel):
         """
         c = self.config
         margin = c.bg_margin * self._radius_px()
+        st = c.model_stride
         near = limb_masks(pose, self.body, self.camera, height, width, grow=margin,
-                          radius_scale=scale).any(1, keepdim=True)
+                          radius_scale=scale, stride=st).any(1, keepdim=True)
         if c.bg_exclude_torso:
             near = near | self._torso(height, width).bool()
         inside = limb_masks(pose, self.body, self.camera, height, width, grow=-c.fg_inset,
-                            radius_scale=scale)
+                            radius_scale=scale, stride=st)
         return (~near).to(torch.float32), inside
 
     def _check_frames(self, frames: torch.Tensor) -> None:
@@ -620,6 +634,10 @@ class ImageLikelihood(MeasurementModel):
                 f"the camera's centre ({cx:.1f}, {cy:.1f}) px lies outside the {w}x{h} "
                 f"frames: a camera made for another image size?"
             )
+
+    def _model_features(self, frames: torch.Tensor) -> torch.Tensor:
+        """Colour features at the models' resolution (frames already checked)."""
+        return colour_features(reduce_frames(frames.to(torch.float32), self.config.model_stride))
 
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
@@ -641,9 +659,11 @@ class ImageLikelihood(MeasurementModel):
         nb = features.shape[0]
         bg = select_videos(self.background_, nb)
         if tuple(bg.mean.shape[-2:]) != tuple(features.shape[-2:]):
+            s = self.config.model_stride
             raise ShapeError(
-                f"frames are {features.shape[-2]}x{features.shape[-1]} but the likelihood was "
-                f"initialised on {bg.mean.shape[-2]}x{bg.mean.shape[-1]} frames"
+                f"frames are about {features.shape[-2] * s}x{features.shape[-1] * s} but the "
+                f"likelihood was initialised on {bg.mean.shape[-2] * s}x"
+                f"{bg.mean.shape[-1] * s} frames"
             )
         fg = self.appearance_
         if fg.batch_size != nb:
@@ -656,8 +676,14 @@ class ImageLikelihood(MeasurementModel):
         return bg, fg
 
     def background_log_density(self, frames: torch.Tensor) -> torch.Tensor:
-        """``log p_bg`` of every pixel of a batch of frames, :math:`(B, 1, H, W)`."""
-        features = self._features(frames)
+        """``log p_bg`` of every pixel of frames :math:`(B, 3, H, W)` (a diagnostic).
+
+        Returns:
+            log densities at the models' resolution, :math:`(B, 1, H / s, W / s)` with
+            ``s = model_stride``.
+        """
+        self._features(frames)
+        features = self._model_features(frames)
         bg, _ = self._models_for(features)
         return self._log_background(bg, features)
 
@@ -672,13 +698,18 @@ class ImageLikelihood(MeasurementModel):
         )
 
     def foreground_probability(self, frames: torch.Tensor) -> torch.Tensor:
-        """Probability that each pixel shows an arm, :math:`(B, 1, H, W)` (a diagnostic).
+        """Probability that each pixel shows an arm (a diagnostic).
 
         Args:
             frames: RGB in ``[0, 1]`` with shape :math:`(B, 3, H, W)`.
+
+        Returns:
+            probabilities at the models' resolution, :math:`(B, 1, H / s, W / s)` with
+            ``s = model_stride``.
         """
         check_shape(frames, (None, 3, None, None), "frames")
-        features = self._features(frames)
+        self._features(frames)
+        features = self._model_features(frames)
         bg, fg = self._models_for(features)
         log_bg = self._log_background(bg, features)
         return foreground_probability(fg, features, log_bg, uniform=self.config.fg_uniform)
@@ -704,19 +735,23 @@ class ImageLikelihood(MeasurementModel):
         edges, segments, weight = self._segments(frames)
         log_ratio = prob = None
         if c.needs_background:
-            bg, fg = self._models_for(features)
-            index = colour_bin_index(features, c.colour_bins)
-            log_bg = self._log_background(bg, features, index)
+            small = self._model_features(frames)
+            bg, fg = self._models_for(small)
+            index = colour_bin_index(small, c.colour_bins)
+            log_bg = self._log_background(bg, small, index)
             if c.uses_ratio:
-                log_ratio = log_ratio_maps(fg, features, log_bg, uniform=c.fg_uniform,
+                log_ratio = log_ratio_maps(fg, small, log_bg, uniform=c.fg_uniform,
                                            index=index)
                 if c.ratio_blur > 0:
-                    log_ratio = gaussian_blur(log_ratio, c.ratio_blur * self._radius_px())
-            prob = foreground_probability(fg, features, log_bg, uniform=c.fg_uniform,
+                    log_ratio = gaussian_blur(
+                        log_ratio, c.ratio_blur * self._radius_px() / c.model_stride
+                    )
+            prob = foreground_probability(fg, small, log_bg, uniform=c.fg_uniform,
                                           index=index)
             if c.edge_contrast:
                 contrast = contrast_weights(
-                    segments, prob, offset=c.edge_contrast_offset * self._radius_px()
+                    segments, prob, offset=c.edge_contrast_offset * self._radius_px(),
+                    stride=c.model_stride,
                 )
                 floor = c.edge_contrast_floor
                 weight = weight * (floor + (1.0 - floor) * contrast)
@@ -920,7 +955,8 @@ class ImageLikelihood(MeasurementModel):
         if c.uses_ratio:
             assert obs.log_ratio is not None
             texture = texture + ratio_texture_log_likelihood(
-                obs.log_ratio, proj.samples, weight=c.ratio_weight, clip=c.ratio_clip
+                obs.log_ratio, proj.samples, weight=c.ratio_weight, clip=c.ratio_clip,
+                stride=c.model_stride,
             )
         if c.uses_kl:
             assert self.reference_ is not None
