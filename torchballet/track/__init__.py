@@ -7,7 +7,6 @@ from torchballet.track.constant_velocity import (
 )
 from torchballet.track.contracts import DynamicsModel, MeasurementModel
 from torchballet.track.filter import StepResult, condensation_step, gather_particles, reweight
-from torchballet.track.many import TrackOptions, VideoOutcome, track_many
 from torchballet.track.mixture import MixtureConfig, MixtureDynamics, MixtureState
 from torchballet.track.resampling import (
     RESAMPLERS,
@@ -45,7 +44,4 @@ __all__ = [
     "residual",
     "effective_sample_size",
     "resample_if_needed",
-    "track_many",
-    "TrackOptions",
-    "VideoOutcome",
 ]
