@@ -267,9 +267,9 @@ def section_workers(n_videos: int, n_frames: int, particles: int, rounds: int) -
 
     from torchballet._threads import default_threads
     from torchballet.body import ArmBody, Camera
+    from torchballet.commands import many
     from torchballet.render import render_video
     from torchballet.render.io import write_video
-    from torchballet.track import many
 
     out: dict[str, object] = {"videos": n_videos, "frames": n_frames, "particles": particles}
     with tempfile.TemporaryDirectory(prefix="bench-many-") as tmp:
