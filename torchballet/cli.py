@@ -26,7 +26,7 @@ def _run_demo(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands (its errors are one line, exit code 2)."""
-    from torchballet.commands import clean, learn, synth, track, track_many
+    from torchballet.commands import clean, init, learn, synth, track, track_many
 
     parser = _io.OneLineParser(
         prog="torchballet",
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     learn.register(sub)
+    init.register(sub)
     track.register(sub)
     track_many.register(sub)
     clean.register(sub)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +50,16 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--model", required=True, help="model file written by `torchballet learn`")
     p.add_argument(
         "--init",
-        required=True,
+        default=None,
         help="JSON with the first frame's pose: [[4 right-arm angles], [4 left-arm]] in "
-        'radians, or {"angles": [[...], [...]], "units": "deg"}',
+        'radians, or {"angles": [[...], [...]], "units": "deg"} (init.json of '
+        "`torchballet init`); without it the pose is found automatically",
+    )
+    p.add_argument(
+        "--camera",
+        default=None,
+        help="camera.json of `torchballet init`; without it the camera is found "
+        "automatically (no --init) or framed to the image (--init)",
     )
     p.add_argument("--out", default="track-out", help="output folder (default ./track-out)")
     p.add_argument(
@@ -253,16 +261,38 @@ def _run(args: argparse.Namespace) -> int:
     # 1. Check every path and the output target before any work.
     video_path = _io.input_path(args.video, "VIDEO")
     model_path = _io.input_file(args.model, "--model")
-    init_path = _io.input_file(args.init, "--init")
+    init_path = None if args.init is None else _io.input_file(args.init, "--init")
+    camera_path = None if args.camera is None else _io.input_file(args.camera, "--camera")
     plan = _io.OutputPlan("track", overwrite=args.overwrite)
     out = plan.folder(args.out, OUTPUT_FILES, "--out")
     # 2. Parse the inputs (cheap): the pose, the model, the video's first frame.
-    init = load_init_angles(init_path)
+    init = None if init_path is None else load_init_angles(init_path)
     with _io.reading(model_path):
         model = _io.load_quietly(lambda: MotionModel.load(model_path))
     video = open_video(video_path)
     body = ArmBody()
-    camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(args.yaw))
+    camera = None
+    if camera_path is not None:
+        from torchballet.commands.init import read_camera_json
+
+        camera = read_camera_json(camera_path)
+    init_info: dict[str, object] = {"method": "file" if init is not None else "auto"}
+    if init is None:
+        # No pose given: find the camera (unless given) and the first pose (issue 12).
+        from torchballet.track.initialize import initialize
+
+        first = next(iter(video))
+        found = initialize(first, model, body, camera=camera, yaw=math.radians(args.yaw))
+        init, camera = found.angles, found.camera
+        init_info.update(score=round(float(found.score), 4), low_score=bool(found.low_score))
+        if found.low_score:
+            print(
+                f"torchballet track: warning: the automatic first pose fits poorly (score "
+                f"{found.score:.2f}); check it with `torchballet init` and pass --init",
+                file=sys.stderr,
+            )
+    if camera is None:
+        camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(args.yaw))
     lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=not args.no_distortion))
     tracker = Tracker(
         model, lik, n_particles=args.particles, dynamics=args.dynamics, seed=args.seed
@@ -278,6 +308,7 @@ def _run(args: argparse.Namespace) -> int:
             "dynamics": args.dynamics,
             "particles": args.particles,
             "yaw_degrees": args.yaw,
+            "init": init_info,
             "distortion": not args.no_distortion,
             "seed": args.seed,
         }
