@@ -27,7 +27,9 @@ def _render(folder: Path, angles: torch.Tensor) -> Path:
     return folder
 
 
-def test_track_without_init_finds_the_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_track_without_init_finds_the_pose(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     model = tiny_model()
     model.save(tmp_path / "model.pt")
     pose = model.primitives[0].mean[2]

@@ -76,7 +76,7 @@ def test_demo_bad_option(cli: Cli, inputs: Inputs, option: str, value: str) -> N
     ("argv", "command", "needle"),
     [
         (["track", "v.mp4", "--init", "i.json"], "track", "--model"),
-        (["track", "v.mp4", "--model", "m.pt"], "track", "--init"),
+        (["track", "v.mp4", "--model", "m.pt"], "track", "v.mp4"),  # --init is optional
         (["track", "--model", "m.pt", "--init", "i.json"], "track", "video"),
         (["synth"], "synth", "--model"),
         (["learn"], "learn", "INPUT"),
