@@ -163,3 +163,88 @@ def glove_errors(
             }
     out["lost_threshold_pct"] = cfg.lost_pct
     return out
+
+
+def evaluate_real_video(
+    video: str | Any,
+    model: Any,
+    *,
+    frames: int = 300,
+    particles: int = 256,
+    keypoints: torch.Tensor | None = None,
+    body: ArmBody | None = None,
+    seed: int = 0,
+    snapshots: int = 5,
+    config: GloveConfig | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Initialise on frame 0, track, and check the wrists against the gloves.
+
+    Args:
+        video: the video file.
+        model: the motion model.
+        frames: frames tracked from the start.
+        particles: tracker particles ``P``.
+        keypoints: clicked shoulder/elbow/wrist pixels of frame 0 :math:`(A=2, 3, 2)`
+            (:func:`~torchballet.track.initialize.initialize_from_keypoints`); ``None``
+            initialises automatically.
+        body: the body model; adult defaults when ``None``.
+        seed: the tracker's seed.
+        snapshots: frames drawn for the overlay pictures (evenly spaced).
+        config: the glove thresholds.
+
+    Returns:
+        ``(summary, artefacts)``: the summary dict (initialisation, timings, glove errors
+        of the tracked wrists and of the baseline that holds the first pose) and the
+        tensors behind it (``angles``, ``gloves``, ``camera``, ``result``,
+        ``snapshot_frames``, ``init``).
+    """
+    import itertools
+    import time
+
+    from torchballet.data.video import iter_frames
+    from torchballet.likelihood.image import ImageLikelihood
+    from torchballet.track import Tracker
+    from torchballet.track.initialize import initialize, initialize_from_keypoints
+
+    body = body or ArmBody()
+    first = next(iter(iter_frames(video)))
+    h, w = int(first.shape[1]), int(first.shape[2])
+    t0 = time.perf_counter()
+    if keypoints is None:
+        init = initialize(first, model, body)
+        method = "auto"
+    else:
+        init = initialize_from_keypoints(keypoints, body, (h, w), model=model)
+        method = "keypoints"
+    init_s = time.perf_counter() - t0
+    lik = ImageLikelihood(body, init.camera)
+    t0 = time.perf_counter()
+    res = Tracker(model, lik, n_particles=particles, seed=seed).track(
+        itertools.islice(iter_frames(video), frames), init.angles, progress=False)
+    track_s = time.perf_counter() - t0
+    angles = res.angles[0]
+    n = int(angles.shape[0])
+    gloves = glove_track(iter_frames(video), config, n_frames=n)
+    held = init.angles.expand(n, 2, 4)
+    summary = {
+        "frames": n,
+        "size": [h, w],
+        "particles": particles,
+        "init": {"method": method, "score": round(init.score, 3), "low_score": init.low_score,
+                 "camera": {"scale": round(init.camera.scale, 1),
+                            "center": [round(c, 1) for c in init.camera.center]},
+                 "seconds": round(init_s, 1)},
+        "track_seconds": round(track_s, 1),
+        "frames_per_second": round(n / track_s, 2),
+        "glove_seen_share": [round(float(torch.isfinite(gloves[:, a, 0]).float().mean()), 3)
+                             for a in range(2)],
+        "tracked": glove_errors(angles, gloves, body, init.camera, config),
+        "baseline_first_pose_held": glove_errors(held, gloves, body, init.camera, config),
+    }
+    if res.confidence is not None:
+        summary["mean_confidence"] = [round(float(v), 3) for v in res.confidence[0].mean(0)]
+    picks = torch.linspace(0, n - 1, max(1, snapshots)).round().long().tolist()
+    chosen = {t: f for t, f in enumerate(itertools.islice(iter_frames(video), n)) if t in picks}
+    artefacts = {"angles": angles, "gloves": gloves, "camera": init.camera, "result": res,
+                 "snapshot_frames": chosen, "init": init}
+    return summary, artefacts

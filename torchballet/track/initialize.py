@@ -28,7 +28,7 @@ wrist pixels into angles and a camera by a differentiable inverse-kinematics fit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -116,6 +116,10 @@ class InitConfig:
         ascent_rounds: coordinate-ascent rounds over the two arms.
         n_refine: best (camera, pose) candidates refined by gradient steps.
         refine_steps: gradient steps of each refinement phase.
+        refine_scale_step: the refinement moves the scale by at most this factor.
+        fine_scale_starts: the fine phase starts from the coarse scale times each of
+            these and keeps the best (the soft silhouette's gradient tends to grow the
+            scale, where covering blurred boundary pixels pays a little).
         learning_rate: Adam step on the angles (radians); the camera steps are scaled.
         min_score: scores below this are flagged ``low_score``.
         contrast_level: segmentation score per unit of body area (nats per 0.01 m^2
@@ -149,6 +153,8 @@ class InitConfig:
     ascent_rounds: int = 2
     n_refine: int = 3
     refine_steps: int = 40
+    refine_scale_step: float = 1.15
+    fine_scale_starts: tuple[float, ...] = (1.0,)
     learning_rate: float = 0.03
     min_score: float = 0.5
     contrast_level: float = 80.0
@@ -872,9 +878,14 @@ def _gradient_steps(angles: torch.Tensor, s0: torch.Tensor, c0: torch.Tensor, gr
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Adam on poses ``(R, A, J)`` and cameras ``(R,)``, ``(R, 2)``; returns all three.
 
-    The scale stays inside ``cfg.scale_range`` (times ``base``).
+    A local refinement: the scale stays within ``cfg.refine_scale_step`` (a factor)
+    of where the search left it, and inside ``cfg.scale_range`` (times ``base``); the
+    scale prior, which chose among distant candidates, is not applied here (it would
+    pull a well-fitted scale towards the default framing).
     """
-    lo, hi = (math.log(r * base) for r in cfg.scale_range)
+    step = math.log(cfg.refine_scale_step)
+    lo = torch.clamp(s0.log() - step, min=math.log(cfg.scale_range[0] * base))
+    hi = torch.clamp(s0.log() + step, max=math.log(cfg.scale_range[1] * base))
     angles = angles.detach().clone().requires_grad_(True)
     log_s = torch.zeros(len(s0), requires_grad=True)
     shift = torch.zeros(len(s0), 2, requires_grad=True)  # metres at the initial scale
@@ -884,7 +895,7 @@ def _gradient_steps(angles: torch.Tensor, s0: torch.Tensor, c0: torch.Tensor, gr
     def camera_of() -> tuple[torch.Tensor, torch.Tensor]:
         if fixed_camera:
             return s0, c0
-        scale = (s0.log() + log_s).clamp(lo, hi).exp()
+        scale = torch.minimum(torch.maximum(s0.log() + log_s, lo), hi).exp()
         # the neck base stays in the frame (the likelihood refuses a centre outside)
         center = torch.minimum(torch.maximum(c0 + s0.unsqueeze(-1) * shift,
                                              torch.zeros(2)), limit - 1.0)
@@ -896,8 +907,7 @@ def _gradient_steps(angles: torch.Tensor, s0: torch.Tensor, c0: torch.Tensor, gr
     opt = _Adam(groups)
     for _ in range(steps):
         s, c = camera_of()
-        loss = (_scale_penalty(s, base, cfg) - _fit_score(angles, s, c, body, yaw, grid, norm,
-                                                           cfg.border_weight)).sum()
+        loss = -_fit_score(angles, s, c, body, yaw, grid, norm, cfg.border_weight).sum()
         if edge is not None:
             loss = loss - cfg.edge_weight * edge(angles).sum()
         opt.step(loss)
@@ -940,8 +950,9 @@ def _refine(frame: torch.Tensor, coarse: _Grid, fine: _Grid, fits: list[_Fit],
 
     Each candidate takes ``refine_steps`` steps of the segmentation score on the
     coarse grid (angles and camera); the best of them then takes ``refine_steps // 2``
-    steps of segmentation plus edge term on the fine grid, where the coarse grid's
-    few per cent of scale bias goes.
+    steps of it on the fine grid, where the coarse grid's few per cent of scale bias
+    goes, and ``refine_steps // 2`` steps of the angles alone with the edge term
+    added (the image likelihood holds its camera fixed).
     """
     norm_c, norm_f = (0.1 * base / coarse.f) ** 2, (0.1 * base / fine.f) ** 2
     rows = []
@@ -956,16 +967,26 @@ def _refine(frame: torch.Tensor, coarse: _Grid, fine: _Grid, fits: list[_Fit],
         row.objective = _objective(frame, coarse, row, row.body, cfg, norm_c, base)
         rows.append(row)
     best = max(rows, key=lambda ft: ft.objective)
-    cam = best.camera
-    edge = _EdgeTerm(frame, best.body, cam, cfg)
-    a, s, c = _gradient_steps(best.angles[None], torch.tensor([cam.scale]),
-                              torch.tensor([cam.center], dtype=torch.float32), fine,
-                              best.body, cam.yaw, norm_f, cfg.refine_steps // 2,
-                              0.5 * cfg.learning_rate, fixed_camera, cfg, base, edge)
-    out = _Fit(0.0, Camera(scale=float(s[0]), center=(float(c[0, 0]), float(c[0, 1])),
-                           yaw=cam.yaw), a[0], best.body)
-    out.objective = _objective(frame, fine, out, out.body, cfg, norm_f, base)
-    return out
+    local = replace(cfg, scale_prior=None)  # nearby starts: the data decide
+    starts = (1.0,) if fixed_camera else cfg.fine_scale_starts
+    outs = []
+    for factor in starts:  # a few starts of the fine phase
+        cam = best.camera
+        # fine grid, silhouette only: the camera and the angles
+        a, s, c = _gradient_steps(best.angles[None], torch.tensor([cam.scale * factor]),
+                                  torch.tensor([cam.center], dtype=torch.float32), fine,
+                                  best.body, cam.yaw, norm_f, cfg.refine_steps // 2,
+                                  0.5 * cfg.learning_rate, fixed_camera, cfg, base)
+        cam = Camera(scale=float(s[0]), center=(float(c[0, 0]), float(c[0, 1])), yaw=cam.yaw)
+        # then the angles alone with the edge term, which needs the camera fixed
+        edge = _EdgeTerm(frame, best.body, cam, cfg)
+        a, _, _ = _gradient_steps(a, s, c, fine, best.body, cam.yaw, norm_f,
+                                  cfg.refine_steps // 2, 0.5 * cfg.learning_rate, True, cfg,
+                                  base, edge)
+        out = _Fit(0.0, cam, a[0], best.body)
+        out.objective = _objective(frame, fine, out, out.body, local, norm_f, base)
+        outs.append(out)
+    return max(outs, key=lambda ft: ft.objective)
 
 
 def _agreement(grid: _Grid, fit: _Fit, body: _Figure) -> dict[str, float]:
