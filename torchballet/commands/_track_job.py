@@ -189,6 +189,7 @@ def _track_one(job: Job, model: MotionModel) -> int:
             "dynamics": o.dynamics,
             "particles": o.n_particles,
             "yaw_degrees": o.yaw_degrees,
+            "init": {"method": "file"},  # track_many always has the pose (as track --init)
             "distortion": o.distortion,
             "seed": o.seed,
         }
