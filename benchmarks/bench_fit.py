@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
-import torchballet.learn.quantize as quantize  # noqa: E402
+import torchballet.learn.fcm as fcm  # noqa: E402
 from torchballet.data.synthetic import synthetic_ballet  # noqa: E402
 from torchballet.learn import fit_clips  # noqa: E402
 from torchballet.learn.behaviours import find_behaviours  # noqa: E402
@@ -61,12 +61,12 @@ def main() -> int:
     rows["primitives"] = model.n_primitives
     t, _ = _best(lambda: fit_clips(clips, behaviours=False), args.repeats)
     rows["fit_clips_no_behaviours_s"] = t
-    fast = quantize._sq_dists
-    quantize._sq_dists = _broadcast  # the distances of before, same results
+    fast = fcm._sq_dists
+    fcm._sq_dists = _broadcast  # the distances of before, same results
     try:
         t, old = _best(lambda: fit_clips(clips), args.repeats)
     finally:
-        quantize._sq_dists = fast
+        fcm._sq_dists = fast
     rows["fit_clips_broadcast_fcm_s"] = t
     rows["same_primitives_as_default"] = old.n_primitives == model.n_primitives
     c = clips[0]
