@@ -12,7 +12,7 @@ from torchballet.data.synthetic import POSE_NAMES, STANDARD_POSES
 from torchballet.errors import InitializationError, ShapeError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.render import render_background, render_video
-from torchballet.track import initialize as init_mod
+from torchballet.track import _silhouette as init_mod
 from torchballet.track.initialize import (
     InitConfig,
     Initialization,
