@@ -531,7 +531,7 @@ class ImageLikelihood(MeasurementModel):
         self.appearance_ = fit_foreground(model_features, inside, bins=c.colour_bins)
 
     def update(
-        self, observations: torch.Tensor, pose: torch.Tensor, confidence: torch.Tensor
+        self, observation: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
     ) -> None:
         """Keep the background and the arms' colours up to date after a frame.
 
@@ -543,8 +543,8 @@ class ImageLikelihood(MeasurementModel):
         ``kl_update``.
 
         Args:
-            observations: the frame just tracked, RGB in ``[0, 1]``, :math:`(B, 3, H, W)`.
-            pose: its estimate, radians :math:`(B, A=2, J=4)`.
+            observation: the frame just tracked, RGB in ``[0, 1]``, :math:`(B, 3, H, W)`.
+            estimate: its pose estimate, radians :math:`(B, A=2, J=4)`.
             confidence: trust in the estimate per arm in ``[0, 1]``, :math:`(B, A=2)`.
 
         Raises:
@@ -555,19 +555,19 @@ class ImageLikelihood(MeasurementModel):
             raise NotFittedError("ImageLikelihood.initialize must be called before update")
         if not (c.needs_background or (c.kl_update and c.uses_kl)):
             return  # nothing this configuration reads changes
-        check_shape(observations, (None, 3, None, None), "observations")
-        nb = observations.shape[0]
-        check_shape(pose, (nb, 2, 4), "pose")
+        check_shape(observation, (None, 3, None, None), "observation")
+        nb = observation.shape[0]
+        check_shape(estimate, (nb, 2, 4), "estimate")
         check_shape(confidence, (nb, 2), "confidence")
-        check_finite(pose, "pose")
+        check_finite(estimate, "estimate")
         check_finite(confidence, "confidence")
-        full = self._features(observations)
-        features = self._model_features(observations)
+        full = self._features(observation)
+        features = self._model_features(observation)
         h, w = features.shape[-2:]
         bg = select_videos(self.background_, nb)
         if tuple(bg.mean.shape[-2:]) != (h, w):
             raise ShapeError(
-                f"frames are {observations.shape[-2]}x{observations.shape[-1]} but the "
+                f"frames are {observation.shape[-2]}x{observation.shape[-1]} but the "
                 f"likelihood was initialised on frames of another size"
             )
         fg = self.appearance_
@@ -576,7 +576,7 @@ class ImageLikelihood(MeasurementModel):
         scale = self.radius_scale_
         if scale is not None and scale.shape[0] != nb:
             scale = scale.expand(nb, -1)
-        away, inside = self._masks(pose, h, w, scale)
+        away, inside = self._masks(estimate, h, w, scale)
         conf = confidence.detach().to(torch.float32)
         self.background_ = update_background(
             bg, features, away, conf.amin(1), rate=c.bg_rate, std_floor=c.bg_std_floor,
@@ -586,7 +586,7 @@ class ImageLikelihood(MeasurementModel):
         )
         if c.kl_update and c.uses_kl and self.reference_ is not None:
             ref = self.reference_.expand(nb, *self.reference_.shape[1:])
-            proj = self.project(pose.detach().to(torch.float32)[:, None])
+            proj = self.project(estimate.detach().to(torch.float32)[:, None])
             blocks = block_histograms(full, proj.samples, c.bins)[:, 0]  # (B, 4, nb, n)
             arm = conf.repeat_interleave(2, dim=1)  # (B, 4)
             share = (c.fg_rate * arm * (arm >= c.fg_min_confidence)).reshape(nb, 4, 1, 1)
