@@ -23,10 +23,18 @@ import torch
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
+from torchballet.evaluate.metrics import (
+    LOST_FRACTION,
+    arm_length_px,
+    keypoint_errors,
+    lost_share,
+)
 from torchballet.learn.model import MotionModel
 from torchballet.track.initialize import InitConfig
 
 __all__ = [
+    "CMU_TEST_TRIALS",
+    "study_clips",
     "InitEvalConfig",
     "perturbed_camera",
     "keypoint_error_pct",
@@ -35,6 +43,54 @@ __all__ = [
     "evaluate_init",
     "summarise",
 ]
+
+
+#: CMU trials tested: two held out from subject 05's training trials, one of subject 86.
+CMU_TEST_TRIALS = ("05_07", "05_08", "86_01")
+
+
+def study_clips(
+    data: str, cases: int, frames: int, generator: torch.Generator, *,
+    cmu_dir: str | None = None, seed: int = 0, cache: Any = None,
+) -> tuple[MotionModel, list[torch.Tensor], list[str]] | None:
+    """The model and the test clips of the study, each from a random start frame.
+
+    Args:
+        data: ``"synthetic"`` (model learned on synthetic ballet seeds 0-9, clips of
+            held-out seeds ``1000 + seed + i``) or ``"cmu"`` (learned on CMU
+            05_02-05_06; clips of :data:`CMU_TEST_TRIALS` in turn).
+        cases: number of clips.
+        frames: frames per clip.
+        generator: draws the start frames.
+        cmu_dir: the CMU folder (``"cmu"`` only).
+        seed: offsets the synthetic clip seeds.
+        cache: model cache folder of :func:`torchballet.evaluate.tracking.cached_model`.
+
+    Returns:
+        ``(model, clips (T, A, J) each, names)``, or ``None`` when the CMU files are
+        absent.
+    """
+    from pathlib import Path
+
+    from torchballet.evaluate.mocap import MOCAP_TRAIN
+    from torchballet.evaluate.tracking import cmu_motions, synthetic_motions
+
+    if data == "synthetic":
+        motions = synthetic_motions([seed + i for i in range(cases)], frames + 400, cache=cache)
+    elif data == "cmu":
+        if cmu_dir is None or not (Path(cmu_dir) / "05.asf").is_file():
+            return None
+        motions = cmu_motions(cmu_dir, CMU_TEST_TRIALS, None, train=MOCAP_TRAIN, cache=cache)
+        motions = [motions[i % len(motions)] for i in range(cases)]
+    else:
+        raise ConfigError(f"data must be 'synthetic' or 'cmu', got {data!r}")
+    clips, names = [], []
+    for m in motions:
+        span = max(1, int(m.angles.shape[0]) - frames - 1)
+        t0 = int(torch.randint(0, span, (1,), generator=generator))
+        clips.append(m.angles[t0 : t0 + frames])
+        names.append(f"{m.name}@{t0}")
+    return motions[0].model, clips, names
 
 
 @dataclass(frozen=True)
@@ -52,7 +108,6 @@ class InitEvalConfig:
         track: also track (``False``: first frame only).
         methods: what to track from: ``"auto"`` (the initialisation), ``"baseline"``,
             ``"oracle"``.
-        lost_pct: a frame is lost when its error exceeds this % of the arm length.
         target_first_pct: the first-frame target of issue 12 (% of arm length).
         target_track_pct: the tracking target of issue 12 (% of arm length).
         init: the initialisation's configuration (``None``: its defaults).
@@ -67,7 +122,6 @@ class InitEvalConfig:
     style: str = "default"
     track: bool = True
     methods: tuple[str, ...] = ("auto", "baseline", "oracle")
-    lost_pct: float = 15.0
     target_first_pct: float = 5.0
     target_track_pct: float = 6.0
     init: InitConfig | None = None
@@ -95,7 +149,11 @@ def perturbed_camera(body: ArmBody, cfg: InitEvalConfig,
 
 
 def keypoint_error_pct(pred: torch.Tensor, truth: torch.Tensor, arm_px: float) -> torch.Tensor:
-    """Elbow and wrist errors in % of the arm length.
+    """Elbow and wrist errors of each point, in % of the arm length.
+
+    (:func:`torchballet.evaluate.metrics.keypoint_errors` averages the four points of
+    a frame; the first-frame target of issue 12 asks for each point, so the worst
+    one is reported too.)
 
     Args:
         pred: keypoints :math:`(..., A=2, 3, 2)` pixels.
@@ -141,7 +199,8 @@ def evaluate_case(
     Returns:
         a dict: the camera drawn and found, first-frame errors (% arm) of elbows and
         wrists for ``auto`` and ``baseline``, the score, the time, and per tracked
-        method the mean error and the share of lost frames.
+        method the mean error and the share of lost frames (error above
+        ``LOST_FRACTION`` of the arm, :func:`torchballet.evaluate.metrics.lost_frames`).
     """
     from torchballet.likelihood.image import ImageLikelihood
     from torchballet.render.video import render_video
@@ -153,7 +212,7 @@ def evaluate_case(
     frames = render_video(truth, body, cam, height=cfg.height, width=cfg.width, seed=seed,
                           style=cfg.style)
     truth_kp = keypoints_2d(truth, body, cam)
-    arm_px = body.arm_length * cam.scale
+    arm_px = arm_length_px(body, cam)
     t0 = time.perf_counter()
     init = initialize(frames[0], model, body, config=cfg.init)
     init_s = time.perf_counter() - t0
@@ -177,8 +236,10 @@ def evaluate_case(
     }
     for name in ("auto", "baseline"):
         angles, camera = starts[name]
-        err = keypoint_error_pct(keypoints_2d(angles, body, camera), truth_kp[0], arm_px)
-        row[f"{name}_first_pct"] = round(float(err.mean()), 2)
+        pred = keypoints_2d(angles, body, camera)
+        err = keypoint_error_pct(pred, truth_kp[0], arm_px)
+        mean = keypoint_errors(pred[None], truth_kp[:1])[0]
+        row[f"{name}_first_pct"] = round(100 * float(mean) / arm_px, 2)
         row[f"{name}_first_max_pct"] = round(float(err.max()), 2)
     if cfg.track:
         for name in cfg.methods:
@@ -186,10 +247,9 @@ def evaluate_case(
             tracker = Tracker(model, ImageLikelihood(body, camera), n_particles=cfg.particles,
                               seed=seed)
             res = tracker.track(frames, angles, progress=False)
-            err = keypoint_error_pct(keypoints_2d(res.angles[0], body, camera), truth_kp,
-                                     arm_px).mean(dim=(1, 2))  # (T,)
-            row[f"{name}_track_pct"] = round(float(err.mean()), 2)
-            row[f"{name}_lost_pct"] = round(100 * float((err > cfg.lost_pct).float().mean()), 1)
+            err = keypoint_errors(keypoints_2d(res.angles[0], body, camera), truth_kp)  # (T,)
+            row[f"{name}_track_pct"] = round(100 * float(err.mean()) / arm_px, 2)
+            row[f"{name}_lost_pct"] = round(100 * lost_share(err, arm_px), 1)
     return row
 
 
@@ -251,4 +311,5 @@ def summarise(rows: Sequence[dict[str, Any]], cfg: InitEvalConfig | None = None)
             hits = [float(r[key]) <= cfg.target_track_pct for r in rows]
             out[f"{name}_track_within_target"] = round(sum(hits) / len(hits), 3)
     out["low_score_share"] = round(sum(bool(r["low_score"]) for r in rows) / len(rows), 3)
+    out["lost_fraction"] = LOST_FRACTION
     return out

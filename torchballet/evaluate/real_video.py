@@ -24,8 +24,18 @@ from torchballet._checks import check_shape
 from torchballet.body.camera import Camera, project_points
 from torchballet.body.kinematics import ArmBody, forward_kinematics
 from torchballet.errors import ShapeError
+from torchballet.evaluate.metrics import LOST_FRACTION, arm_length_px
 
-__all__ = ["GloveConfig", "glove_centroids", "glove_track", "hand_points", "glove_errors"]
+__all__ = [
+    "GloveConfig",
+    "glove_centroids",
+    "glove_track",
+    "hand_points",
+    "glove_errors",
+    "cmu_model",
+    "evaluate_real_video",
+    "write_overlays",
+]
 
 
 @dataclass(frozen=True)
@@ -40,7 +50,9 @@ class GloveConfig:
         min_area: smallest blob accepted, pixels.
         floor: blobs whose centroid is below this fraction of the frame height are
             ignored (the clip's dancer wears yellowish shoes; her hands never go there).
-        lost_pct: an error above this % of the arm length counts as off.
+
+    A frame counts as off when its error exceeds ``LOST_FRACTION`` of the arm length
+    (:mod:`torchballet.evaluate.metrics`).
     """
 
     yellow_low: tuple[int, int, int] = (18, 35, 60)
@@ -49,7 +61,6 @@ class GloveConfig:
     red_high: tuple[tuple[int, int, int], ...] = ((8, 255, 255), (179, 255, 255))
     min_area: int = 25
     floor: float = 0.85
-    lost_pct: float = 15.0
 
 
 def _largest_blob(mask: np.ndarray, min_area: int, floor: float) -> tuple[float, float] | None:
@@ -134,17 +145,18 @@ def glove_errors(
         gloves: glove centroids :math:`(T, A=2, 2)` (NaN where not seen).
         body: the body model.
         camera: the camera the poses were tracked with.
-        config: the thresholds (``lost_pct``).
+        config: the thresholds (unused; kept for symmetry with :func:`glove_track`).
 
     Returns:
         per arm and for both, for the wrist and the hand centre: the median error,
-        the share of frames above ``lost_pct`` and the frames where the glove was seen.
+        the share of frames above ``LOST_FRACTION`` of the arm and the frames where the
+        glove was seen.
     """
-    cfg = config or GloveConfig()
+    del config
     check_shape(angles, ("T", 2, 4), "angles")
     check_shape(gloves, (angles.shape[0], 2, 2), "gloves")
     pts = hand_points(angles.float(), body, camera)  # (T, A, 2, 2)
-    arm_px = body.arm_length * camera.scale
+    arm_px = arm_length_px(body, camera)
     err = 100.0 * (pts - gloves.unsqueeze(-2)).norm(dim=-1) / arm_px  # (T, A, 2)
     out: dict[str, Any] = {"arm_px": round(arm_px, 1)}
     for p, point in enumerate(("wrist", "hand")):
@@ -158,10 +170,10 @@ def glove_errors(
             out[key] = {
                 "median_pct": round(float(e.median()), 2),
                 "mean_pct": round(float(e.mean()), 2),
-                "share_over_pct": round(float((e > cfg.lost_pct).float().mean()), 3),
+                "share_over_pct": round(float((e > 100 * LOST_FRACTION).float().mean()), 3),
                 "seen": int(e.numel()),
             }
-    out["lost_threshold_pct"] = cfg.lost_pct
+    out["lost_threshold_pct"] = 100 * LOST_FRACTION
     return out
 
 
@@ -248,3 +260,50 @@ def evaluate_real_video(
     artefacts = {"angles": angles, "gloves": gloves, "camera": init.camera, "result": res,
                  "snapshot_frames": chosen, "init": init}
     return summary, artefacts
+
+
+def cmu_model(cmu_dir: str | Any, cache: Any = None) -> Any:
+    """The motion model learned on CMU 05_02-05_06 (as the initialisation study uses)."""
+    from torchballet.evaluate.mocap import MOCAP_TRAIN
+    from torchballet.evaluate.tracking import cmu_motions
+
+    return cmu_motions(cmu_dir, ["05_07"], 1, train=MOCAP_TRAIN, cache=cache)[0].model
+
+
+def write_overlays(out: Any, artefacts: dict[str, Any], body: ArmBody | None = None) -> list[str]:
+    """PNGs of the snapshot frames: the model, the glove centroids joined to its hands.
+
+    Args:
+        out: the folder (created).
+        artefacts: the second value :func:`evaluate_real_video` returns.
+        body: the body model; adult defaults when ``None``.
+
+    Returns:
+        the paths written.
+    """
+    from pathlib import Path
+
+    from torchballet.render.overlay import draw_overlay
+
+    body = body or ArmBody()
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    cam = artefacts["camera"]
+    written = []
+    for t, frame in artefacts["snapshot_frames"].items():  # a handful of frames
+        img = draw_overlay(frame[None], artefacts["angles"][t], body, cam)[0]
+        bgr = np.ascontiguousarray(
+            (img.permute(1, 2, 0).numpy()[:, :, ::-1] * 255).astype(np.uint8))
+        hands = hand_points(artefacts["angles"][t], body, cam)
+        for a, colour in enumerate(((0, 230, 255), (40, 40, 255))):  # yellow, red
+            g = artefacts["gloves"][t, a]
+            if bool(torch.isfinite(g).all()):
+                cv2.circle(bgr, (int(g[0]), int(g[1])), 7, colour, 2, cv2.LINE_AA)
+                h = hands[a, 1]
+                cv2.line(bgr, (int(g[0]), int(g[1])), (int(h[0]), int(h[1])), colour, 1)
+        cv2.putText(bgr, f"frame {t}", (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+        path = folder / f"real_frame_{t:04d}.png"
+        cv2.imwrite(str(path), bgr)
+        written.append(str(path))
+    return written
