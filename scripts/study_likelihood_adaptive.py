@@ -15,6 +15,11 @@ that score below the true pose. Two protocols:
 Configurations: ``old`` (the paper's terms: KL texture, unweighted edges, body-model
 widths), ``new`` (the defaults), and ablations of each new part.
 
+``--track`` instead tracks real CMU motion and a synthetic clip in the worlds with the
+tracker itself (``torchballet.evaluate.tracking.world_study``; the tracker calls
+``update`` after every frame), each preset with the ``new`` and the ``old``
+likelihood (presets ``*_old_likelihood``), and prints its table.
+
 ``--real-video PATH --png OUT`` instead writes a diagnostic of a real video (the
 shared ``dancer_part1.avi``): the background model learned from frame 0 at a pose
 fitted to hand-clicked shoulder, elbow and wrist pixels (:data:`REAL_KEYPOINTS`), and
@@ -35,6 +40,7 @@ import math
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import torch
 
@@ -55,12 +61,12 @@ _NEW = ImageLikelihoodConfig()
 CONFIGS: dict[str, ImageLikelihoodConfig] = {
     "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False),
     "new": _NEW,
-    "new_ratio_texture": replace(_NEW, texture_model="ratio"),
     "new_kl_texture": replace(_NEW, texture_model="kl"),
-    "new_no_contrast": replace(_NEW, edge_contrast=False),
+    "new_ratio_texture": replace(_NEW, texture_model="ratio", ratio_weight=1.0),
+    "new_ratio_weight_1": replace(_NEW, ratio_weight=1.0),
+    "new_contrast": replace(_NEW, edge_contrast=True),
     "new_no_widths": replace(_NEW, fit_widths=False),
-    "new_torso_excluded": replace(_NEW, bg_exclude_torso=True),
-    "new_no_gain": replace(_NEW, gain_compensation=False),
+    "new_torso_in_background": replace(_NEW, bg_exclude_torso=False),
     "new_full_res": replace(_NEW, model_stride=1),
 }
 
@@ -204,6 +210,47 @@ def real_video_diagnostic(path: str, png: str, later: int, n_frames: int) -> dic
     }
 
 
+OLD_LIKELIHOOD = {"texture_model": "kl", "edge_contrast": False, "fit_widths": False}
+
+
+def tracking_check(args: argparse.Namespace) -> dict[str, object]:
+    """``world_study`` of constant velocity and the mixture with the old and new likelihood."""
+    from torchballet.evaluate.presets import PRESETS, TrackerPreset, register
+    from torchballet.evaluate.tracking import (
+        cmu_motions,
+        default_cache_dir,
+        synthetic_motions,
+        world_study,
+    )
+
+    names = []
+    for base in args.presets.split(","):
+        preset = PRESETS[base]
+        old = f"{base}_old_likelihood"
+        if old not in PRESETS:
+            register(TrackerPreset(
+                old, preset.dynamics, mixture=preset.mixture,
+                constant_velocity=preset.constant_velocity,
+                likelihood={**preset.likelihood, **OLD_LIKELIHOOD},
+                tracker_options=preset.tracker_options,
+                description=f"{base} with the paper's likelihood terms",
+            ))
+        names += [base, old]
+    cache = default_cache_dir()
+    motions = list(synthetic_motions([0], args.track_frames, cache=cache))
+    cmu = Path(args.cmu)
+    if (cmu / "05.asf").is_file():
+        motions += list(cmu_motions(cmu, args.cmu_trials.split(","), args.track_frames,
+                                    cache=cache))
+    res = world_study(
+        motions, worlds=args.worlds.split(","), views=("frontal", "45deg"), presets=names,
+        seeds=[int(x) for x in args.seeds.split(",")], n_particles=args.particles,
+        baseline=names[0], log=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    return {"table": res["table"], "by_role": res["by_role"], "videos": res["videos"],
+            "motions": res["motions"]}
+
+
 def _parse_overrides(items: list[str]) -> dict[str, object]:
     """``FIELD=VALUE`` strings to typed ImageLikelihoodConfig overrides."""
     out: dict[str, object] = {}
@@ -248,10 +295,21 @@ def main(argv: list[str] | None = None) -> int:
                     help="override an ImageLikelihoodConfig field in every configuration "
                          "but 'old' (repeatable)")
     ap.add_argument("--quick", action="store_true", help="studio and sketch, frontal, 41 frames")
+    ap.add_argument("--track", action="store_true", help="track with the tracker instead")
+    ap.add_argument("--presets", default="constant_velocity,mixture", help="--track presets")
+    ap.add_argument("--track-frames", type=int, default=80, help="--track frames per motion")
+    ap.add_argument("--particles", type=int, default=256, help="--track particles")
+    ap.add_argument("--cmu", default=str(Path(__file__).resolve().parents[1].parent / "shared"
+                                         / "data" / "cmu"), help="--track CMU folder")
+    ap.add_argument("--cmu-trials", default="05_07", help="--track CMU trials")
     ap.add_argument("--real-video", default=None, help="write a diagnostic of this video")
     ap.add_argument("--png", default="foreground.png", help="the diagnostic's file")
     ap.add_argument("--later", type=int, default=300, help="the diagnostic's later frame")
     args = ap.parse_args(argv)
+    if args.track:
+        torch.set_num_threads(1)
+        print(json.dumps(tracking_check(args), indent=1))
+        return 0
     if args.real_video is not None:
         torch.set_num_threads(1)
         print(json.dumps(real_video_diagnostic(args.real_video, args.png, args.later,

@@ -204,3 +204,23 @@ def test_reduced_masks_match_reduced_frames():
     box = torso_mask(BODY, cam, 120, 160, stride=2)[0, 0].float()
     pooled_box = reduce_frames(torso_mask(BODY, cam, 240, 320).float(), 2)[0, 0]
     assert float(((pooled_box > 0.5) == (box > 0.5)).float().mean()) > 0.995
+
+
+def test_first_observation_replaces_the_fill():
+    frame = scene(0)
+    feats = colour_features(frame)
+    seen = away_from(POSE)
+    model = fit_background(feats, seen, noise_std(frame), bins=8, std_floor=0.02,
+                           inpaint_weight=0.5)
+    hidden = seen < 0.5
+    assert bool((model.known[hidden] == 0.5).all()) and bool((model.seen[hidden] == 0).all())
+    later = colour_features(scene(1))
+    everywhere = torch.ones_like(seen)
+    updated = update_background(model, later, everywhere, torch.ones(1), rate=0.05,
+                                std_floor=0.02)
+    hid = hidden.expand_as(later)
+    torch.testing.assert_close(updated.mean[hid], later[hid])  # replaced, not blended
+    assert bool((updated.seen == 1).all())
+    # pixels seen before move at the rate only
+    vis = (~hidden).expand_as(later)
+    torch.testing.assert_close(updated.mean[vis], (model.mean + 0.05 * (later - model.mean))[vis])

@@ -71,6 +71,8 @@ class BackgroundModel(NamedTuple):
         known: how much each pixel has been seen, in ``[0, 1]``, shape :math:`(B, 1, H, W)`.
         histogram: global background colour histogram, shape :math:`(B, bins ** C)`.
         noise: the camera's pixel noise (RGB standard deviation) per video, :math:`(B,)`.
+        seen: 1 where the pixel has been observed as background (not only filled in),
+            shape :math:`(B, 1, H, W)`; its first observation replaces the fill.
     """
 
     mean: torch.Tensor
@@ -78,6 +80,7 @@ class BackgroundModel(NamedTuple):
     known: torch.Tensor
     histogram: torch.Tensor
     noise: torch.Tensor
+    seen: torch.Tensor
 
     @property
     def batch_size(self) -> int:
@@ -432,7 +435,7 @@ def fit_background(
         trust = torch.ones_like(seen) if trusted_fill is None else trusted_fill.to(seen)
         known = seen + (1.0 - seen) * inpaint_weight * trust
     return BackgroundModel(mean=mean, var=var, known=known, histogram=hist,
-                           noise=noise.detach().to(torch.float32))
+                           noise=noise.detach().to(torch.float32), seen=seen.clone())
 
 
 def update_background(
@@ -447,7 +450,7 @@ def update_background(
     """One running-average step over the pixels far from the estimate's silhouette.
 
     A pixel in ``away`` (far from the arms) is blended into its Gaussian at
-    ``rate * confidence`` (an unknown pixel takes the new value outright, scaled by the
+    ``rate * confidence`` (a pixel never observed takes the new value outright, scaled by the
     confidence alone); the global histogram moves at the same rate. Pixels near the
     estimate are left as they are, so a moving arm is not learned as background.
 
@@ -471,11 +474,13 @@ def update_background(
     conf = confidence.detach().to(torch.float32).clamp(0.0, 1.0).reshape(nb, 1, 1, 1)
     away = away.detach().to(torch.float32)
     known = model.known
-    w = away * conf * torch.maximum(torch.full_like(known, rate), 1.0 - known)  # (B, 1, H, W)
+    # a pixel's first observation replaces its fill (or nothing); later ones blend in
+    first = 1.0 - model.seen
+    w = away * conf * (first + (1.0 - first) * rate)  # (B, 1, H, W)
     resid = feats - model.mean
     # a pixel not seen before keeps its prior variance (the fill's, or the first frame's
     # neighbourhood's): one residual says little about the spread
-    target_var = known * resid.square() + (1.0 - known) * model.var
+    target_var = (1.0 - first) * resid.square() + first * model.var
     mean = model.mean + w * resid
     # (a running mean of squared residuals includes the camera noise: no noise floor)
     var = ((1.0 - w) * model.var + w * target_var).clamp_(min=std_floor**2)
@@ -484,8 +489,9 @@ def update_background(
     frame_hist = colour_histogram(feats[..., ::2, ::2], away[..., ::2, ::2], _bins_of(model))[:, 0]
     h_rate = rate * conf.reshape(nb, 1) * (away.flatten(1).amax(1, keepdim=True))
     hist = (1.0 - h_rate) * model.histogram + h_rate * frame_hist
+    seen = torch.maximum(model.seen, away * (conf > 0).to(away))
     return BackgroundModel(mean=mean, var=var, known=new_known, histogram=hist,
-                           noise=model.noise)
+                           noise=model.noise, seen=seen)
 
 
 def _bins_of(model: BackgroundModel) -> int:

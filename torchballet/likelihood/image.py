@@ -17,8 +17,9 @@ measurements multiply).
 Texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"``, the
 foreground-versus-background log-likelihood ratio of the limb's block samples;
 ``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the first frame;
-and ``"both"`` (the default), their sum, which peaked at the true pose more often than
-either alone on the held-out picture styles (docs/results/likelihood.md).
+and ``"both"`` (the default), their sum (the ratio weighted 0.25, chosen by tracking in
+the tuning world), which tracked best with the mixture dynamics on the held-out
+picture styles (docs/results/likelihood.md).
 """
 
 from __future__ import annotations
@@ -205,13 +206,13 @@ class ImageLikelihoodConfig:
     kl_update: bool = False
     model_stride: int = 2
     fg_inset: float = 1.0
-    ratio_weight: float = 1.0
+    ratio_weight: float = 0.25
     ratio_clip: float = 3.0
     ratio_blur: float = 0.0
-    edge_contrast: bool = True
+    edge_contrast: bool = False
     edge_contrast_floor: float = 0.2
     edge_contrast_offset: float = 0.4
-    bg_exclude_torso: bool = False
+    bg_exclude_torso: bool = True
     bg_inpaint_weight: float = 0.5
     fit_widths: bool = True
     width_scales: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8)
