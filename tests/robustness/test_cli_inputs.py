@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from tests.data.mocap_texts import MINI_AMC, MINI_ASF
 from tests.robustness.conftest import (
     Cli,
     Inputs,
@@ -20,7 +21,6 @@ from tests.robustness.conftest import (
     tiny_model,
     write_frames,
 )
-from tests.robustness.mocap import MINI_AMC, MINI_ASF
 
 
 class _Payload:

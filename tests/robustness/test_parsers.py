@@ -13,7 +13,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.robustness.mocap import MINI_AMC, MINI_ASF
+from tests.data.mocap_texts import MINI_AMC, MINI_ASF
 from torchballet.errors import TorchballetError
 
 
