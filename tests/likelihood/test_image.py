@@ -64,7 +64,10 @@ def test_smoke(fitted):
     assert lik.background_ is not None and lik.background_.mean.shape == (1, 3, h, w)
     assert lik.appearance_ is not None and lik.appearance_.histogram.shape == (1, 4, 512)
     assert obs.log_ratio is not None and obs.log_ratio.shape == (2, 4, h, w)
-    assert obs.foreground is not None and obs.foreground.shape == (2, 1, h, w)
+    assert obs.foreground is None  # made only for the contrast weights
+    assert lik.foreground_probability(frame[None]).shape == (1, 1, h, w)
+    contrast = lik.with_config(ImageLikelihoodConfig(edge_contrast=True)).prepare(frame[None])
+    assert contrast.foreground is not None and contrast.foreground.shape == (1, 1, h, w)
     full = lik.with_config(ImageLikelihoodConfig(model_stride=1))
     full.initialize(frame[None], POSE[None])
     assert full.prepare(frame[None]).log_ratio.shape == (1, 4, H, W)
@@ -294,3 +297,14 @@ def test_edge_detectors_give_similar_likelihoods(fitted, seed):
     # the two Canny implementations rank the particles alike
     rank_a, rank_b = a.argsort().argsort().float(), b.argsort().argsort().float()
     assert float(torch.corrcoef(torch.stack([rank_a, rank_b]))[0, 1]) > 0.9
+
+
+def test_feature_cache_never_serves_another_frame(fitted):
+    lik, frame = fitted
+    a = frame[None].clone()
+    first = lik.prepare(a).log_ratio
+    a.mul_(0.5)  # modified in place: the cache must not answer
+    assert not torch.allclose(lik.prepare(a).log_ratio, first)
+    b = draw_figure(POSE + 0.3, seed=9)[None]
+    other = lik.with_config(lik.config)
+    torch.testing.assert_close(lik.prepare(b).log_ratio, other.prepare(b).log_ratio)

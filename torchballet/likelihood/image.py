@@ -324,7 +324,8 @@ class Observation:
             pixel at the models' resolution, shape :math:`(B, 4, H / s, W / s)` with
             ``s = model_stride`` (``None`` for the ``"kl"`` texture term).
         foreground: probability that a pixel shows an arm, shape
-            :math:`(B, 1, H / s, W / s)` (``None`` without the background model).
+            :math:`(B, 1, H / s, W / s)` (``None`` unless ``edge_contrast``; see
+            :meth:`ImageLikelihood.foreground_probability`).
     """
 
     segments: SegmentSet
@@ -439,6 +440,7 @@ class ImageLikelihood(MeasurementModel):
         self.background_: BackgroundModel | None = None
         self.appearance_: AppearanceModel | None = None
         self.radius_scale_: torch.Tensor | None = None
+        self._feature_cache: tuple[torch.Tensor, int, torch.Tensor] | None = None
 
     def with_config(self, config: ImageLikelihoodConfig) -> ImageLikelihood:
         """Another likelihood of the same body and camera sharing this one's learned state."""
@@ -469,7 +471,7 @@ class ImageLikelihood(MeasurementModel):
             samples_along=c.samples_along, samples_across=c.samples_across,
         )
         scale = self.radius_scale_
-        if scale is None:
+        if scale is None or bool((scale == 1.0).all()):
             return proj
         if scale.shape[0] not in (1, angles.shape[0]) or angles.dim() != 4:
             raise ShapeError(
@@ -562,7 +564,10 @@ class ImageLikelihood(MeasurementModel):
         check_shape(confidence, (nb, 2), "confidence")
         check_finite(estimate, "estimate")
         check_finite(confidence, "confidence")
-        full = self._features(observation)
+        if observation.shape[0] == 0 or min(observation.shape[-2:]) < 3:
+            raise ShapeError(f"observation must be a non-empty (B, 3, H, W) batch, got "
+                             f"{tuple(observation.shape)}")
+        check_finite(observation, "observation", frame_dim=0)
         features = self._model_features(observation)
         h, w = features.shape[-2:]
         bg = select_videos(self.background_, nb)
@@ -588,6 +593,7 @@ class ImageLikelihood(MeasurementModel):
         if c.kl_update and c.uses_kl and self.reference_ is not None:
             ref = self.reference_.expand(nb, *self.reference_.shape[1:])
             proj = self.project(estimate.detach().to(torch.float32)[:, None])
+            full = colour_features(observation.to(torch.float32))
             blocks = block_histograms(full, proj.samples, c.bins)[:, 0]  # (B, 4, nb, n)
             arm = conf.repeat_interleave(2, dim=1)  # (B, 4)
             share = (c.fg_rate * arm * (arm >= c.fg_min_confidence)).reshape(nb, 4, 1, 1)
@@ -637,8 +643,18 @@ class ImageLikelihood(MeasurementModel):
             )
 
     def _model_features(self, frames: torch.Tensor) -> torch.Tensor:
-        """Colour features at the models' resolution (frames already checked)."""
-        return colour_features(reduce_frames(frames.to(torch.float32), self.config.model_stride))
+        """Colour features at the models' resolution (frames already checked).
+
+        The tracker prepares a frame and then updates on the same tensor: the last
+        result is kept for that very tensor object (held, so its memory cannot be
+        reused by another) while it is not modified in place.
+        """
+        cache = self._feature_cache
+        if cache is not None and cache[0] is frames and cache[1] == frames._version:
+            return cache[2]
+        small = colour_features(reduce_frames(frames.to(torch.float32), self.config.model_stride))
+        self._feature_cache = (frames, frames._version, small)
+        return small
 
     def _features(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
@@ -747,9 +763,9 @@ class ImageLikelihood(MeasurementModel):
                     log_ratio = gaussian_blur(
                         log_ratio, c.ratio_blur * self._radius_px() / c.model_stride
                     )
-            prob = foreground_probability(fg, small, log_bg, uniform=c.fg_uniform,
-                                          index=index)
             if c.edge_contrast:
+                prob = foreground_probability(fg, small, log_bg, uniform=c.fg_uniform,
+                                              index=index)
                 contrast = contrast_weights(
                     segments, prob, offset=c.edge_contrast_offset * self._radius_px(),
                     stride=c.model_stride,
