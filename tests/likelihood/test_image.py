@@ -214,7 +214,8 @@ def test_one_model_per_video(seed):
     frames = torch.stack([draw_figure(POSE, seed), draw_figure(POSE, seed, colours=other,
                                                                 wall=0.6)])
     poses = POSE.expand(2, 2, 4)
-    both = ImageLikelihood(BODY, CAM)
+    config = ImageLikelihoodConfig(update_every=1)
+    both = ImageLikelihood(BODY, CAM, config)
     both.initialize(frames, poses)
     assert both.background_ is not None and both.background_.batch_size == 2
     assert both.appearance_ is not None and both.appearance_.batch_size == 2
@@ -228,7 +229,7 @@ def test_one_model_per_video(seed):
     angles = POSE + 0.2 * torch.randn(2, 6, 2, 4, generator=g)
     batched = both.log_likelihood_arms(angles, both.prepare(later))
     for b in range(2):
-        alone = ImageLikelihood(BODY, CAM)
+        alone = ImageLikelihood(BODY, CAM, config)
         alone.initialize(frames[b : b + 1], poses[b : b + 1])
         alone.update(later[b : b + 1], est[b : b + 1], conf[b : b + 1])
         single = alone.log_likelihood_arms(angles[b : b + 1], alone.prepare(later[b : b + 1]))
@@ -308,3 +309,19 @@ def test_feature_cache_never_serves_another_frame(fitted):
     b = draw_figure(POSE + 0.3, seed=9)[None]
     other = lik.with_config(lik.config)
     torch.testing.assert_close(lik.prepare(b).log_ratio, other.prepare(b).log_ratio)
+
+
+def test_update_every_second_frame(fitted):
+    lik, frame = fitted
+    every2 = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(update_every=2))
+    every2.initialize(frame[None], POSE[None])
+    before = every2.background_
+    later = draw_figure(POSE + 0.4, seed=4)[None]
+    every2.update(later, (POSE + 0.4)[None], torch.ones(1, 2))
+    assert every2.background_ is before  # the first call only counts
+    every2.update(later, (POSE + 0.4)[None], torch.ones(1, 2))
+    assert every2.background_ is not before
+    with pytest.raises(ShapeError):  # a skipped call still checks its input
+        every2.update(later, POSE, torch.ones(1, 2))
+    with pytest.raises(ConfigError):
+        ImageLikelihoodConfig(update_every=0)

@@ -43,6 +43,7 @@ from torchballet.likelihood.texture import colour_histogram, histogram_density
 __all__ = [
     "BackgroundModel",
     "limb_masks",
+    "limb_mask_set",
     "torso_mask",
     "reduced_grid",
     "reduce_frames",
@@ -177,39 +178,62 @@ def limb_masks(
         >>> limb_masks(torch.zeros(1, 2, 4), ArmBody(), cam, 48, 64).shape
         torch.Size([1, 6, 48, 64])
     """
+    return limb_mask_set(pose, body, camera, height, width, grows=(grow,),
+                         radius_scale=radius_scale, stride=stride)[0]
+
+
+def limb_mask_set(
+    pose: torch.Tensor,
+    body: ArmBody,
+    camera: Camera,
+    height: int,
+    width: int,
+    *,
+    grows: tuple[float, ...],
+    radius_scale: torch.Tensor | None = None,
+    stride: int = 1,
+) -> list[torch.Tensor]:
+    """:func:`limb_masks` for several growths at once (the projection is made once).
+
+    Returns:
+        one boolean mask :math:`(B, 6, H, W)` per entry of ``grows``.
+    """
     check_shape(pose, (None, 2, 4), "pose")
     nb = pose.shape[0]
     with torch.no_grad():
-        a, b, radii = _part_geometry(pose.detach().to(torch.float32).cpu(), body, camera)
-    r = radii.unsqueeze(0).expand(nb, N_PARTS, 2).clone()  # (B, 6, 2) start/end
+        a0, b0, radii = _part_geometry(pose.detach().to(torch.float32).cpu(), body, camera)
+    r0 = radii.unsqueeze(0).expand(nb, N_PARTS, 2).clone()  # (B, 6, 2) start/end
     if radius_scale is not None:
         check_shape(radius_scale, (nb, 4), "radius_scale")
-        r[:, :4] *= radius_scale.detach().to(torch.float32).cpu().unsqueeze(-1)
-    r = r + grow
-    a, b, r = reduced_grid(a, stride), reduced_grid(b, stride), r / stride
+        r0[:, :4] *= radius_scale.detach().to(torch.float32).cpu().unsqueeze(-1)
+    a, b = reduced_grid(a0, stride), reduced_grid(b0, stride)
     d = b - a
     length = torch.sqrt((d * d).sum(-1, keepdim=True)).clamp(min=1e-6)
     normal = torch.stack([-d[..., 1], d[..., 0]], dim=-1) / length  # (B, 6, 2)
-    # polygon a+r0 n, b+r1 n, b-r1 n, a-r0 n; in 1/16 pixels for cv2's shift=4
-    poly = torch.stack([a + r[..., :1] * normal, b + r[..., 1:] * normal,
-                        b - r[..., 1:] * normal, a - r[..., :1] * normal], dim=2)
-    poly16 = (poly * 16.0).round().to(torch.int64).numpy()
     ends16 = (torch.stack([a, b], dim=2) * 16.0).round().to(torch.int64).numpy()
-    rad16 = (r * 16.0).round().to(torch.int64).numpy()
-    out = np.zeros((nb, N_PARTS, height, width), np.uint8)
-    for v in range(nb):  # a handful of parts per video
-        for k in range(N_PARTS):
-            if rad16[v, k].max() <= 0:
-                continue
-            canvas = out[v, k]
-            cv2.fillConvexPoly(canvas, poly16[v, k].reshape(4, 1, 2).astype(np.int32), 1,
-                               lineType=cv2.LINE_8, shift=4)
-            for e in range(2):
-                if rad16[v, k, e] > 0:
-                    centre = (int(ends16[v, k, e, 0]), int(ends16[v, k, e, 1]))
-                    cv2.circle(canvas, centre, int(rad16[v, k, e]), 1, thickness=-1,
-                               lineType=cv2.LINE_8, shift=4)
-    return torch.from_numpy(out.astype(bool)).to(pose.device)
+    out = []
+    for grow in grows:
+        r = (r0 + grow) / stride
+        # polygon a+r0 n, b+r1 n, b-r1 n, a-r0 n; in 1/16 pixels for cv2's shift=4
+        poly = torch.stack([a + r[..., :1] * normal, b + r[..., 1:] * normal,
+                            b - r[..., 1:] * normal, a - r[..., :1] * normal], dim=2)
+        poly16 = (poly * 16.0).round().to(torch.int32).numpy()
+        rad16 = (r * 16.0).round().to(torch.int64).numpy()
+        masks = np.zeros((nb, N_PARTS, height, width), np.uint8)
+        for v in range(nb):  # a handful of parts per video
+            for k in range(N_PARTS):
+                if rad16[v, k].max() <= 0:
+                    continue
+                canvas = masks[v, k]
+                cv2.fillConvexPoly(canvas, poly16[v, k].reshape(4, 1, 2), 1,
+                                   lineType=cv2.LINE_8, shift=4)
+                for e in range(2):
+                    if rad16[v, k, e] > 0:
+                        centre = (int(ends16[v, k, e, 0]), int(ends16[v, k, e, 1]))
+                        cv2.circle(canvas, centre, int(rad16[v, k, e]), 1, thickness=-1,
+                                   lineType=cv2.LINE_8, shift=4)
+        out.append(torch.from_numpy(masks.view(bool)).to(pose.device))
+    return out
 
 
 def reduced_grid(points: torch.Tensor, stride: int) -> torch.Tensor:

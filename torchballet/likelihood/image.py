@@ -39,7 +39,7 @@ from torchballet.likelihood.background import (
     background_log_density,
     brightness_gain,
     fit_background,
-    limb_masks,
+    limb_mask_set,
     noise_std,
     reduce_frames,
     select_videos,
@@ -143,6 +143,8 @@ class ImageLikelihoodConfig:
         model_stride: the background and colour models, the log-ratio and foreground
             maps work on frames reduced this many times (averaged ``s x s`` blocks): a
             quarter of their per-frame cost at 2; 1 is full resolution.
+        update_every: :meth:`ImageLikelihood.update` learns from every ``n``-th frame
+            only (the rates are per learning step): half the cost at 2.
         kl_update: also blend the ``"kl"`` term's reference blocks towards the
             estimate's blocks in :meth:`ImageLikelihood.update` (at ``fg_rate``, under the
             same confidence rule); off: the paper's appearance fixed at the first frame.
@@ -204,6 +206,7 @@ class ImageLikelihoodConfig:
     fg_rate: float = 0.1
     fg_min_confidence: float = 0.5
     kl_update: bool = False
+    update_every: int = 2
     model_stride: int = 2
     fg_inset: float = 1.0
     ratio_weight: float = 0.25
@@ -273,6 +276,9 @@ class ImageLikelihoodConfig:
             if not ((0.0 <= value if zero_ok else 0.0 < value) and value <= 1.0):
                 low = "0 <=" if zero_ok else "0 <"
                 raise ConfigError(f"ImageLikelihoodConfig.{name} must be {low} x <= 1, got {value}")
+        if self.update_every < 1:
+            raise ConfigError(f"ImageLikelihoodConfig.update_every must be >= 1, got "
+                              f"{self.update_every}")
         if self.model_stride < 1:
             raise ConfigError(f"ImageLikelihoodConfig.model_stride must be >= 1, got "
                               f"{self.model_stride}")
@@ -441,6 +447,8 @@ class ImageLikelihood(MeasurementModel):
         self.appearance_: AppearanceModel | None = None
         self.radius_scale_: torch.Tensor | None = None
         self._feature_cache: tuple[torch.Tensor, int, torch.Tensor] | None = None
+        self._torso_cache: torch.Tensor | None = None
+        self._since_update = 0
 
     def with_config(self, config: ImageLikelihoodConfig) -> ImageLikelihood:
         """Another likelihood of the same body and camera sharing this one's learned state."""
@@ -514,6 +522,7 @@ class ImageLikelihood(MeasurementModel):
         features = self._features(first_observation)
         pose = pose.detach().to(torch.float32)
         self.radius_scale_ = None
+        self._since_update = 0
         if c.fit_widths:
             self.radius_scale_ = self._fit_widths(first_observation, pose)
         proj = self.project(pose[:, None])
@@ -541,7 +550,8 @@ class ImageLikelihood(MeasurementModel):
         The background learns the pixels away from the estimate's silhouette at
         ``bg_rate`` times the video's confidence (the lower of its two arms'); each
         limb's colour model learns its pixels at ``fg_rate`` times its arm's
-        confidence when that is at least ``fg_min_confidence``. The ``"kl"`` reference
+        confidence when that is at least ``fg_min_confidence``; only every
+        ``update_every``-th call learns (counted from :meth:`initialize`). The ``"kl"`` reference
         blocks stay those of the first frame (the paper's fixed appearance) unless
         ``kl_update``.
 
@@ -564,6 +574,10 @@ class ImageLikelihood(MeasurementModel):
         check_shape(confidence, (nb, 2), "confidence")
         check_finite(estimate, "estimate")
         check_finite(confidence, "confidence")
+        self._since_update += 1
+        if self._since_update < c.update_every:
+            return
+        self._since_update = 0
         if observation.shape[0] == 0 or min(observation.shape[-2:]) < 3:
             raise ShapeError(f"observation must be a non-empty (B, 3, H, W) batch, got "
                              f"{tuple(observation.shape)}")
@@ -601,9 +615,11 @@ class ImageLikelihood(MeasurementModel):
 
     def _torso(self, height: int, width: int) -> torch.Tensor:
         """The torso box grown by the background margin, :math:`(1, 1, H, W)` float."""
-        margin = self.config.bg_margin * self._radius_px()
-        return torso_mask(self.body, self.camera, height, width, grow=margin,
-                          stride=self.config.model_stride).to(torch.float32)
+        if self._torso_cache is None or self._torso_cache.shape[-2:] != (height, width):
+            margin = self.config.bg_margin * self._radius_px()
+            self._torso_cache = torso_mask(self.body, self.camera, height, width, grow=margin,
+                                           stride=self.config.model_stride).to(torch.float32)
+        return self._torso_cache
 
     def _masks(
         self, pose: torch.Tensor, height: int, width: int, scale: torch.Tensor | None
@@ -616,13 +632,13 @@ class ImageLikelihood(MeasurementModel):
         """
         c = self.config
         margin = c.bg_margin * self._radius_px()
-        st = c.model_stride
-        near = limb_masks(pose, self.body, self.camera, height, width, grow=margin,
-                          radius_scale=scale, stride=st).any(1, keepdim=True)
+        grown, inside = limb_mask_set(
+            pose, self.body, self.camera, height, width, grows=(margin, -c.fg_inset),
+            radius_scale=scale, stride=c.model_stride,
+        )
+        near = grown.any(1, keepdim=True)
         if c.bg_exclude_torso:
             near = near | self._torso(height, width).bool()
-        inside = limb_masks(pose, self.body, self.camera, height, width, grow=-c.fg_inset,
-                            radius_scale=scale, stride=st)
         return (~near).to(torch.float32), inside
 
     def _check_frames(self, frames: torch.Tensor) -> None:
