@@ -8,13 +8,13 @@ histograms with KL, one particle at a time), run here in the same process.
 
 Two configurations are timed in the same run: ``old`` (the paper's terms: KL texture,
 unweighted edges, body-model widths) and ``new`` (the defaults: a background model per
-video, the foreground / background log-ratio texture, contrast-weighted edges, fitted
-widths), each with one model per video: ``initialize``, ``prepare`` (the per-frame work:
-Canny, line segments, colour features, for ``new`` also the background density, the
-log-ratio maps and the segment contrast), ``update`` (the models' running update after
-a frame) and ``log_likelihood_arms``; ``new_over_old_time`` gives the ratios and
-``frame_ms_P512_B1`` the whole per-frame likelihood cost (prepare + scoring + update)
-at P = 512. The per-particle baseline is the ``old`` terms. Prints one JSON object.
+video, the foreground / background log-ratio texture, fitted widths), each with one
+model per video: ``initialize``, ``prepare`` (the per-frame work: Canny, line segments,
+colour features, for ``new`` also the background density and the log-ratio maps),
+``update`` (the models' running update, averaged over its ``update_every`` cycle) and
+``log_likelihood_arms``; ``new_over_old_time`` gives the ratios and ``frame_ms_P512_B1``
+the whole per-frame likelihood cost (prepare + scoring + update) at P = 512. The
+per-particle baseline is the ``old`` terms. Prints one JSON object.
 Timings are best-of-N wall-clock times; on a shared machine they are noisy (the JSON
 records the load average at the start and end). On an oversubscribed machine
 ``--threads 1`` is often faster: waiting OpenMP threads then lose whole scheduler slices.
@@ -194,12 +194,16 @@ def time_config(
         def prep(nb: int = nb, sub: ImageLikelihood = sub) -> Observation:
             return sub.prepare(frames[:nb])
 
-        def upd(nb: int = nb, sub: ImageLikelihood = sub, conf: torch.Tensor = conf) -> None:
-            sub.update(frames[:nb], poses[:nb], conf)
+        every = config.update_every  # one timed call covers a full learning cycle
+
+        def upd(nb: int = nb, sub: ImageLikelihood = sub, conf: torch.Tensor = conf,
+                every: int = every) -> None:
+            for _ in range(every):
+                sub.update(frames[:nb], poses[:nb], conf)
 
         prepare[f"B={nb}"] = 1e3 * best_of(prep, repeats) / nb
         observations[nb] = prep()
-        update[f"B={nb}"] = 1e3 * best_of(upd, repeats) / nb
+        update[f"B={nb}"] = 1e3 * best_of(upd, repeats) / nb / every
     out["prepare_ms_per_frame"] = prepare
     out["update_ms_per_frame"] = update
     out["segments_per_frame"] = observations[max(b_grid)].segments.mask.sum(-1).tolist()

@@ -144,7 +144,8 @@ class ImageLikelihoodConfig:
             maps work on frames reduced this many times (averaged ``s x s`` blocks): a
             quarter of their per-frame cost at 2; 1 is full resolution.
         update_every: :meth:`ImageLikelihood.update` learns from every ``n``-th frame
-            only (the rates are per learning step): half the cost at 2.
+            only (the rates are per learning step): half the cost at 2 (1 tracked better
+            in the tuning world).
         kl_update: also blend the ``"kl"`` term's reference blocks towards the
             estimate's blocks in :meth:`ImageLikelihood.update` (at ``fg_rate``, under the
             same confidence rule); off: the paper's appearance fixed at the first frame.
@@ -206,7 +207,7 @@ class ImageLikelihoodConfig:
     fg_rate: float = 0.1
     fg_min_confidence: float = 0.5
     kl_update: bool = False
-    update_every: int = 2
+    update_every: int = 1
     model_stride: int = 2
     fg_inset: float = 1.0
     ratio_weight: float = 0.25
