@@ -13,8 +13,13 @@ from torchballet.errors import (
     TorchballetError,
     ValueRangeError,
 )
+from torchballet.evaluate.boundaries import (
+    boundaries_of,
+    boundary_scores,
+    frame_accuracy,
+    frame_labels,
+)
 from torchballet.learn import FitConfig, MotionModel, MotionModelEstimator, fit, fit_clips
-from torchballet.learn.estimator import boundaries_of, boundary_scores, frame_accuracy, frame_labels
 
 SMALL = {"n_clusters": 16, "n_symbols": 12}
 
@@ -28,7 +33,7 @@ def fitted(seed: int = 11):
 def _pooled_f1(pairs):
     tot = np.zeros(3)
     for pred, true in pairs:
-        sc = boundary_scores(boundaries_of(pred), boundaries_of(true))
+        sc = boundary_scores(boundaries_of(pred), boundaries_of(true), tolerance=4)
         tot += [sc["matched"], sc["n_pred"], sc["n_true"]]
     p, r = tot[0] / tot[1], tot[0] / tot[2]
     return 2 * p * r / (p + r)

@@ -50,10 +50,6 @@ __all__ = [
     "fit",
     "fit_clips",
     "MotionModelEstimator",
-    "boundaries_of",
-    "boundary_scores",
-    "frame_accuracy",
-    "frame_labels",
 ]
 
 
@@ -448,91 +444,3 @@ class MotionModelEstimator(BaseEstimator):  # type: ignore[misc]
             raise NotFittedError("MotionModelEstimator is not fitted: call fit(X) first")
         seqs = check_sequences(X, 1, dtype=torch.float32)
         return [self.model_.segment(x) for x in seqs]
-
-
-def boundaries_of(segments: Sequence[tuple[int, int, Any]]) -> list[int]:
-    """Interior boundaries (start frames of every segment but the first)."""
-    return [int(s) for s, _, _ in list(segments)[1:]]
-
-
-def boundary_scores(
-    predicted: Sequence[int],
-    true: Sequence[int],
-    *,
-    tolerance: int | None = 4,
-    windows: Sequence[tuple[int, int]] | None = None,
-) -> dict[str, float]:
-    """Boundary precision, recall and F1 with a one-to-one matching.
-
-    A predicted boundary ``p`` may match a true boundary ``b`` when
-    ``|p - b| <= tolerance`` or, with ``windows``, when ``lo <= p <= hi`` for the
-    true boundary's window; the matching maximises the number of matches (then
-    minimises the total distance) by the Hungarian algorithm.
-
-    Args:
-        predicted: predicted boundary frames.
-        true: true boundary frames.
-        tolerance: frames either side (ignored when ``windows`` is given).
-        windows: per true boundary its ``(lo, hi)`` frame window, inclusive.
-
-    Returns:
-        ``{"precision", "recall", "f1", "matched", "n_pred", "n_true"}``.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    p = np.asarray(list(predicted), dtype=np.float64)
-    b = np.asarray(list(true), dtype=np.float64)
-    matched = 0
-    if p.size and b.size:
-        dist = np.abs(p[:, None] - b[None, :])
-        if windows is not None:
-            w = np.asarray(list(windows), dtype=np.float64).reshape(-1, 2)
-            ok = (p[:, None] >= w[None, :, 0]) & (p[:, None] <= w[None, :, 1])
-        else:
-            ok = dist <= (tolerance if tolerance is not None else 0)
-        big = 1e6
-        cost = np.where(ok, dist / (dist.max() + 1.0), big)
-        rows, cols = linear_sum_assignment(cost)
-        matched = int(ok[rows, cols].sum())
-    prec = matched / p.size if p.size else 0.0
-    rec = matched / b.size if b.size else 0.0
-    f1 = 2 * prec * rec / (prec + rec) if prec + rec > 0 else 0.0
-    return {
-        "precision": prec,
-        "recall": rec,
-        "f1": f1,
-        "matched": float(matched),
-        "n_pred": float(p.size),
-        "n_true": float(b.size),
-    }
-
-
-def frame_accuracy(predicted: Sequence[Sequence[int]], true: Sequence[Sequence[str]]) -> float:
-    """Frame labelling accuracy after the best one-to-one map of primitives to labels.
-
-    Args:
-        predicted: per sequence the primitive index of every frame.
-        true: per sequence the true label of every frame (same lengths).
-
-    Returns:
-        Fraction of frames whose mapped primitive equals the true label (Hungarian
-        matching on the pooled confusion matrix; unmatched primitives count wrong).
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    pk = np.concatenate([np.asarray(list(x), dtype=np.int64) for x in predicted])
-    names = sorted({lab for seq in true for lab in seq})
-    index = {n: i for i, n in enumerate(names)}
-    tk = np.concatenate([np.asarray([index[lab] for lab in seq], dtype=np.int64) for seq in true])
-    conf = np.zeros((int(pk.max()) + 1, len(names)))
-    np.add.at(conf, (pk, tk), 1.0)
-    rows, cols = linear_sum_assignment(-conf)
-    return float(conf[rows, cols].sum() / max(1, pk.size))
-
-
-def frame_labels(segments: Sequence[tuple[int, int, int]], n_frames: int) -> list[int]:
-    """Per-frame primitive index from ``(start, end, k)`` segments."""
-    out = [-1] * n_frames
-    for s, e, k in segments:
-        out[s:e] = [int(k)] * (e - s)
-    return out
