@@ -38,3 +38,14 @@ def test_baselines_feature() -> None:
 def test_baselines_exception() -> None:
     with pytest.raises(ConfigError):
         linear_fill(gappy(torch.zeros(5), [(1, 5)]))
+
+
+def test_hold_last_start() -> None:
+    obs = gappy(torch.arange(6, dtype=torch.float32), [(0, 2), (3, 5)])
+    assert hold_last(obs)[:, 0, 0].tolist() == [2.0, 2.0, 2.0, 2.0, 2.0, 5.0]
+    init = torch.full((2, 4), -1.0)
+    assert hold_last(obs, init)[:, 1, 3].tolist() == [-1.0, -1.0, 2.0, 2.0, 2.0, 5.0]
+    nothing = gappy(torch.zeros(4), [(0, 4)])
+    assert hold_last(nothing, init).eq(-1.0).all()
+    with pytest.raises(ConfigError, match="hold_last needs at least 1 seen frame"):
+        hold_last(nothing)

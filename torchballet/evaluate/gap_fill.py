@@ -17,13 +17,15 @@ from torchballet.errors import ConfigError
 __all__ = ["hold_last", "linear_fill", "cubic_spline_fill", "smoothing_spline_fill"]
 
 
-def _columns(obs: torch.Tensor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _columns(
+    obs: torch.Tensor, what: str = "interpolation", min_seen: int = 2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(frame times (T,), seen (T,) bool, values (T, A * J) float64)``."""
     t = np.arange(obs.shape[0], dtype=np.float64)
     y = obs.reshape(obs.shape[0], -1).double().numpy()
     seen = ~np.isnan(y).any(-1)
-    if seen.sum() < 2:
-        raise ConfigError("interpolation needs at least two seen frames")
+    if seen.sum() < min_seen:
+        raise ConfigError(f"{what} needs at least {min_seen} seen frame(s), got {int(seen.sum())}")
     return t, seen, y
 
 
@@ -31,26 +33,36 @@ def _back(values: np.ndarray, like: torch.Tensor) -> torch.Tensor:
     return torch.from_numpy(values).to(torch.float32).reshape(like.shape)
 
 
-def hold_last(obs: torch.Tensor) -> torch.Tensor:
+def hold_last(obs: torch.Tensor, init: torch.Tensor | None = None) -> torch.Tensor:
     """The causal baseline: a missing frame repeats the last seen one.
 
     Args:
-        obs: :math:`(T, A, J)`, NaN rows missing (frames before the first seen one
-            take it).
+        obs: :math:`(T, A, J)`, NaN rows missing.
+        init: the pose before the first frame, :math:`(A, J)` (e.g. the one a tracker
+            starts from): frames before the first seen one take it. ``None``: they
+            take the first seen frame.
 
     Returns:
         :math:`(T, A, J)`.
+
+    Raises:
+        ConfigError: no frame is seen and there is no ``init``.
 
     Example:
         >>> x = torch.tensor([1.0, float("nan"), 3.0]).view(3, 1, 1).expand(3, 2, 4)
         >>> hold_last(x)[:, 0, 0].tolist()
         [1.0, 1.0, 3.0]
+        >>> late = x[[1, 0, 1, 2]]  # frame 0 missing
+        >>> hold_last(late)[:, 0, 0].tolist(), hold_last(late, torch.zeros(2, 4))[:, 0, 0].tolist()
+        ([1.0, 1.0, 1.0, 3.0], [0.0, 1.0, 1.0, 3.0])
     """
-    t, seen, y = _columns(obs)
-    idx = np.where(seen, np.arange(len(t)), 0)
-    idx = np.maximum.accumulate(idx)
-    idx = np.where(np.arange(len(t)) < np.argmax(seen), np.argmax(seen), idx)
-    return _back(y[idx], obs)
+    _, seen, y = _columns(obs, "hold_last", min_seen=1 if init is None else 0)
+    start = y[np.argmax(seen)] if init is None else init.reshape(-1).double().numpy()
+    # the start pose is row 0, seen: frames before the first seen one hold it
+    y = np.concatenate([start[None], y])
+    seen = np.concatenate([[True], seen])
+    idx = np.maximum.accumulate(np.where(seen, np.arange(len(seen)), 0))
+    return _back(y[idx[1:]], obs)
 
 
 def linear_fill(obs: torch.Tensor) -> torch.Tensor:

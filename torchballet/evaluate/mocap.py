@@ -22,6 +22,7 @@ import torch
 
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
+from torchballet.evaluate.gap_fill import hold_last
 from torchballet.evaluate.metrics import arm_length_cm, joint_errors_cm, lost_share
 from torchballet.evaluate.presets import build_tracker, get_preset
 from torchballet.evaluate.tracking import Log, cached_model
@@ -32,28 +33,6 @@ __all__ = ["MOCAP_TRIALS", "MOCAP_TRAIN", "hold_last", "mocap_scores", "mocap_st
 MOCAP_TRIALS = {"05_07": "selection", "05_08": "held-out", "86_01": "held-out, subject 86"}
 #: The training trials of the mocap study.
 MOCAP_TRAIN = ("05_02", "05_03", "05_04", "05_05", "05_06")
-
-
-def hold_last(obs: torch.Tensor, init: torch.Tensor) -> torch.Tensor:
-    """The causal baseline: a missing value repeats the last seen one (or ``init``).
-
-    Args:
-        obs: observed angles :math:`(T, A, J)`, NaN = missing.
-        init: the pose the tracker starts from, :math:`(A, J)`.
-
-    Returns:
-        the filled angles, :math:`(T, A, J)`.
-
-    Example:
-        >>> obs = torch.tensor([[[1.0]], [[float("nan")]], [[3.0]]])
-        >>> hold_last(obs, torch.zeros(1, 1)).flatten()
-        tensor([1., 1., 3.])
-    """
-    out = obs.clone()
-    out[0] = torch.where(torch.isnan(out[0]), init, out[0])
-    for t in range(1, out.shape[0]):
-        out[t] = torch.where(torch.isnan(out[t]), out[t - 1], out[t])
-    return out
 
 
 def mocap_scores(
@@ -73,6 +52,11 @@ def mocap_scores(
 
     Returns:
         ``rmse``, ``cm``, ``lost_frames_pct``.
+
+    Example:
+        >>> truth = torch.zeros(4, 2, 4)
+        >>> mocap_scores(truth, truth, torch.ones(4, dtype=torch.bool), ArmBody())
+        {'rmse': 0.0, 'cm': 0.0, 'lost_frames_pct': 0.0}
     """
     from torchballet.likelihood.angles import angle_residual
 
