@@ -260,6 +260,47 @@ def ruptures_boundaries(
 
 
 # ------------------------------------------------------------------ studies
+def timed_fit(clips: Sequence[Any], options: dict[str, Any] | None = None) -> tuple[Any, float]:
+    """:func:`~torchballet.learn.fit_clips` on ``clips`` and the seconds it took.
+
+    Args:
+        clips: the training clips.
+        options: :func:`~torchballet.learn.fit_clips` options (``None``: defaults).
+
+    Returns:
+        ``(model, seconds)``.
+    """
+    import time
+
+    from torchballet.learn import fit_clips
+
+    t0 = time.perf_counter()
+    model = fit_clips(clips, **(options or {}))
+    return model, time.perf_counter() - t0
+
+
+def _primitive_boundaries(model: Any, clips: Sequence[Any], tolerance: int) -> list[dict]:
+    """Boundary scores of each clip's and arm's training segmentation against its truth."""
+    return [
+        boundary_scores(
+            boundaries_of(model.segments[2 * i + a]),
+            boundaries_of(c.segments[a]),
+            tolerance=tolerance,
+        )
+        for i, c in enumerate(clips)
+        for a in range(2)
+    ]
+
+
+def _instance_counts(model: Any) -> dict[int, int]:
+    """Training instances of each primitive that has any."""
+    counts: dict[int, int] = {}
+    for prim_segs in model.segments:
+        for _, _, k in prim_segs:
+            counts[k] = counts.get(k, 0) + 1
+    return counts
+
+
 def _peers(
     angles: torch.Tensor,
     n_true: int,
@@ -302,17 +343,12 @@ def evaluate_cmu86(
     Returns:
         A plain dict of scores, counts and times.
     """
-    import time
-
     from torchballet.data import load_amc
-    from torchballet.learn import fit_clips
 
     d = Path(cmu)
     clip = load_amc(d / "86.asf", d / "86_01.amc").resample(fps)
     lab = read_haca_labels(d / "86_01_labels.txt", fps=fps, n_frames=clip.n_frames)
-    t0 = time.perf_counter()
-    model = fit_clips([clip], **(options or {}))
-    took = time.perf_counter() - t0
+    model, took = timed_fit([clip], options)
     truth = lab.labels()
     beh = model.behaviour_segments[0] if model.behaviour_segments else [(0, clip.n_frames, "")]
     out: dict[str, Any] = {
@@ -367,24 +403,11 @@ def evaluate_exercises(
     Returns:
         A plain dict of scores, counts and times.
     """
-    import time
-
     from torchballet.data.synthetic_moves import synthetic_exercises
-    from torchballet.learn import fit_clips
 
     clips = synthetic_exercises(n_sequences, fps=fps, seed=seed)
-    t0 = time.perf_counter()
-    model = fit_clips(clips, **(options or {}))
-    took = time.perf_counter() - t0
-    prim = [
-        boundary_scores(
-            boundaries_of(model.segments[2 * i + a]),
-            boundaries_of(c.segments[a]),
-            tolerance=tolerance,
-        )
-        for i, c in enumerate(clips)
-        for a in range(2)
-    ]
+    model, took = timed_fit(clips, options)
+    prim = _primitive_boundaries(model, clips, tolerance)
     true_k = len({lab for c in clips for arm in c.segments for _, _, lab in arm})
     beh, beh_rest, peers, pred, truth = [], [], [], [], []
     for i, c in enumerate(clips):
@@ -395,10 +418,7 @@ def evaluate_exercises(
         pred.append(frame_labels(segs, c.n_frames))
         truth.append(frame_labels(c.behaviours, c.n_frames))
         peers.append(_peers(c.angles, len(tb), c.behaviour_windows, tb, None, truth[-1]))
-    counts: dict[int, int] = {}
-    for prim_segs in model.segments:
-        for _, _, k in prim_segs:
-            counts[k] = counts.get(k, 0) + 1
+    counts = _instance_counts(model)
     out: dict[str, Any] = {
         "seed": seed,
         "clips": n_sequences,
@@ -437,21 +457,13 @@ def evaluate_cmu05(
     Returns:
         A plain dict: counts, instances per primitive, behaviours per trial, time.
     """
-    import time
-
     from torchballet.data import load_amc
-    from torchballet.learn import fit_clips
 
     d = Path(cmu)
     trials = sorted(d.glob("05_*.amc"))
     clips = [load_amc(d / "05.asf", p).resample(fps) for p in trials]
-    t0 = time.perf_counter()
-    model = fit_clips(clips, **(options or {}))
-    took = time.perf_counter() - t0
-    counts: dict[int, int] = {}
-    for prim_segs in model.segments:
-        for _, _, k in prim_segs:
-            counts[k] = counts.get(k, 0) + 1
+    model, took = timed_fit(clips, options)
+    counts = _instance_counts(model)
     return {
         "trials": [p.stem for p in trials],
         "frames": int(sum(c.n_frames for c in clips)),
@@ -486,24 +498,11 @@ def evaluate_ballet(
         A plain dict: primitives (and true number), pooled boundary scores, MDL
         words and their mean length, behaviours per clip, time.
     """
-    import time
-
     from torchballet.data.synthetic import synthetic_ballet
-    from torchballet.learn import fit_clips
 
     clips = synthetic_ballet(n_sequences, fps=fps, seed=seed)
-    t0 = time.perf_counter()
-    model = fit_clips(clips, **(options or {}))
-    took = time.perf_counter() - t0
-    scores = [
-        boundary_scores(
-            boundaries_of(model.segments[2 * i + a]),
-            boundaries_of(c.segments[a]),
-            tolerance=tolerance,
-        )
-        for i, c in enumerate(clips)
-        for a in range(2)
-    ]
+    model, took = timed_fit(clips, options)
+    scores = _primitive_boundaries(model, clips, tolerance)
     words = list(model.vocabulary)
     return {
         "seed": seed,
