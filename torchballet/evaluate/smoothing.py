@@ -352,6 +352,13 @@ def _summarize(
 # --------------------------------------------------------------------------- tuning
 
 
+def _refuse_held_out(trials: Sequence[str]) -> None:
+    """Raise :class:`ConfigError` when a tuning run asks for a held-out trial."""
+    bad = sorted(set(trials) & set(HELD_OUT_TRIALS))
+    if bad:
+        raise ConfigError(f"tuning on held-out trials {bad} is not allowed")
+
+
 def tune_smoother(
     cmu_dir: str | Path,
     grid: Sequence[SmootherConfig],
@@ -388,9 +395,7 @@ def tune_smoother(
     """
     from torchballet import load_amc
 
-    bad = sorted(set(trials) & set(HELD_OUT_TRIALS))
-    if bad:
-        raise ConfigError(f"tuning on held-out trials {bad} is not allowed")
+    _refuse_held_out(trials)
     cmu = Path(cmu_dir)
     data = []
     for trial in trials:
@@ -448,9 +453,7 @@ def tune_constant_velocity(
     Raises:
         ConfigError: when a held-out trial is asked for.
     """
-    bad = sorted(set(trials) & set(HELD_OUT_TRIALS))
-    if bad:
-        raise ConfigError(f"tuning on held-out trials {bad} is not allowed")
+    _refuse_held_out(trials)
     rows = []
     for cv in grid:
         res = smoothing_study(
