@@ -11,18 +11,8 @@
   :mod:`~torchballet.evaluate.likelihood_peak`; ``scripts/`` are thin shells over them.
 """
 
-from torchballet.evaluate.metrics import (
-    LOST_FRACTION,
-    arm_length_cm,
-    arm_length_px,
-    confidence_roc,
-    detection_rates,
-    joint_errors_cm,
-    keypoint_errors,
-    lost_frames,
-    lost_share,
-    tracking_scores,
-)
+from torchballet.evaluate import metrics
+from torchballet.evaluate.metrics import *  # noqa: F403 (the names of metrics.__all__)
 from torchballet.evaluate.presets import (
     PRESETS,
     TrackerPreset,
@@ -35,16 +25,6 @@ from torchballet.evaluate.tracking import cmu_motions, synthetic_motions, world_
 from torchballet.evaluate.worlds import TUNING_WORLD, WORLDS, World, get_world, render_world
 
 __all__ = [
-    "LOST_FRACTION",
-    "arm_length_px",
-    "arm_length_cm",
-    "keypoint_errors",
-    "joint_errors_cm",
-    "lost_frames",
-    "lost_share",
-    "tracking_scores",
-    "detection_rates",
-    "confidence_roc",
     "boundary_scores",
     "frame_accuracy",
     "PRESETS",
@@ -61,3 +41,4 @@ __all__ = [
     "synthetic_motions",
     "cmu_motions",
 ]
+__all__ += metrics.__all__
