@@ -26,6 +26,7 @@ from torchballet._checks import check_angle_frames, lookup
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody, forward_kinematics
 from torchballet.errors import ConfigError
+from torchballet.render.backgrounds import check_size
 
 __all__ = ["SketchStyle", "SKETCH_STYLES", "get_sketch_style", "render_sketch"]
 
@@ -380,8 +381,7 @@ def render_sketch(
         torch.Size([2, 3, 48, 64])
     """
     angles = check_angle_frames(angles)
-    if not (16 <= height <= 4096 and 16 <= width <= 4096):
-        raise ConfigError(f"image size must be within 16..4096 pixels, got {height}x{width}")
+    check_size(height, width)
     st = get_sketch_style(style)
     rng = np.random.default_rng(int(seed))
     with torch.no_grad():
