@@ -9,7 +9,10 @@ Stages 1 and 2 of symbolisation (Zhao, Wang & Shum, Sec. 3.1; see
 2. **Merging** (:func:`merge_clusters`): the closest pair of centres is merged,
    their new centre being the mean weighted by the clusters' total membership
    ``sum_n u_nk^m``, and their memberships added, until ``n_symbols`` remain or
-   the closest pair is farther apart than ``merge_distance``.
+   the closest pair is farther apart than ``merge_distance``.  Merging the closest
+   pair first evens out the resolution: dense regions of pose space, which FCM
+   over-splits, lose clusters first.  A few FCM iterations from the merged centres
+   then make centres and memberships consistent again.
 """
 
 from __future__ import annotations

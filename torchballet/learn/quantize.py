@@ -9,16 +9,10 @@ becomes a *sentence* over an alphabet of about 21 letters.
 
 Method, in three stages:
 
-1. **Fuzzy C-means** (:func:`fuzzy_cmeans`) over all frames of all sequences with
-   ``n_clusters`` clusters (more than wanted), seeded k-means++ style from an
-   explicit :class:`torch.Generator`.
-2. **Merging** (:func:`merge_clusters`): the closest pair of centres is merged,
-   their new centre being the mean weighted by the clusters' total membership
-   ``sum_n u_nk^m``, and their memberships added, until ``n_symbols`` remain or
-   the closest pair is farther apart than ``merge_distance``.  Merging the closest
-   pair first evens out the resolution: dense regions of pose space, which FCM
-   over-splits, lose clusters first.  A few FCM iterations from the merged centres
-   then make centres and memberships consistent again.
+1. **Fuzzy C-means** (:func:`fuzzy_cmeans`) over all frames with more clusters
+   than wanted, and
+2. **merging** (:func:`merge_clusters`) the closest pair until ``n_symbols`` remain:
+   both described in :mod:`torchballet.learn.fcm`.
 3. **Anti-chatter** (:func:`smooth_labels`): a pose held near a boundary between
    two clusters, plus mocap noise, would flip between them ("pdpdpd") and break
    repeated words.  Two rules fix that:
