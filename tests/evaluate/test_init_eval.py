@@ -16,8 +16,8 @@ from torchballet.evaluate.init_eval import (
     perturbed_camera,
     summarise,
 )
+from torchballet.initialize import InitConfig
 from torchballet.learn.model import MotionModel, Primitive
-from torchballet.track.initialize import InitConfig
 
 BODY = ArmBody()
 FAST_INIT = InitConfig(grid_size=80, refine_grid_size=160, n_scales=10, n_cameras=2,

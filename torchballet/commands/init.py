@@ -193,9 +193,9 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from torchballet.body import ArmBody
+    from torchballet.initialize import initialize, initialize_from_keypoints
     from torchballet.learn.model import MotionModel
     from torchballet.render.overlay import draw_overlay
-    from torchballet.track.initialize import initialize, initialize_from_keypoints
 
     plan = _io.OutputPlan("init", overwrite=args.overwrite)
     out = plan.folder(args.out, OUTPUT_FILES, "--out")

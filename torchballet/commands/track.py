@@ -279,7 +279,7 @@ def _run(args: argparse.Namespace) -> int:
     init_info: dict[str, object] = {"method": "file" if init is not None else "auto"}
     if init is None:
         # No pose given: find the camera (unless given) and the first pose (issue 12).
-        from torchballet.track.initialize import initialize
+        from torchballet.initialize import initialize
 
         first = next(iter(video))
         found = initialize(first, model, body, camera=camera, yaw=math.radians(args.yaw))

@@ -29,8 +29,8 @@ from torchballet.evaluate.metrics import (
     keypoint_errors,
     lost_share,
 )
+from torchballet.initialize import InitConfig
 from torchballet.learn.model import MotionModel
-from torchballet.track.initialize import InitConfig
 
 __all__ = [
     "CMU_TEST_TRIALS",
@@ -202,10 +202,10 @@ def evaluate_case(
         method the mean error and the share of lost frames (error above
         ``LOST_FRACTION`` of the arm, :func:`torchballet.evaluate.metrics.lost_frames`).
     """
+    from torchballet.initialize import initialize
     from torchballet.likelihood.image import ImageLikelihood
     from torchballet.render.video import render_video
     from torchballet.track import Tracker
-    from torchballet.track.initialize import initialize
 
     truth = truth[: cfg.frames].to(torch.float32)
     cam, rel, (dx, dy) = perturbed_camera(body, cfg, generator)

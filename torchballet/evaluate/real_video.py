@@ -214,9 +214,9 @@ def evaluate_real_video(
     import time
 
     from torchballet.data.video import iter_frames
+    from torchballet.initialize import initialize, initialize_from_keypoints
     from torchballet.likelihood.image import ImageLikelihood
     from torchballet.track import Tracker
-    from torchballet.track.initialize import initialize, initialize_from_keypoints
 
     body = body or ArmBody()
     first = next(iter(iter_frames(video)))

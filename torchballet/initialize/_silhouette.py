@@ -1,6 +1,6 @@
 """Soft silhouettes of the body model and the segmentation score (for initialisation).
 
-The pieces :mod:`torchballet.track.initialize` searches and refines with:
+The pieces :mod:`torchballet.initialize` searches and refines with:
 
 * :class:`_Grid`: a frame area-averaged to a search grid, with its colour bins;
 * :func:`foreground_logit`: a border colour model's per-pixel log-odds (a diagnostic);

@@ -1,51 +1,27 @@
-"""Tests of automatic initialisation: camera and first pose from one frame, or from keypoints."""
+"""Tests of automatic initialisation: camera and first pose from one frame."""
 
 from __future__ import annotations
-
-import math
 
 import pytest
 import torch
 
 from torchballet.body import ArmBody, Camera, keypoints_2d
-from torchballet.data.synthetic import POSE_NAMES, STANDARD_POSES
+from torchballet.data.synthetic import STANDARD_POSES
 from torchballet.errors import InitializationError, ShapeError, ValueRangeError
-from torchballet.learn.model import MotionModel, Primitive
-from torchballet.render import render_background, render_video
-from torchballet.track import _silhouette as init_mod
-from torchballet.track.initialize import (
+from torchballet.initialize import (
     InitConfig,
     Initialization,
     candidate_poses,
-    foreground_logit,
     initialize,
-    initialize_from_keypoints,
 )
+from torchballet.learn.model import MotionModel
+from torchballet.render import render_background, render_video
 
 H, W = 120, 160
 BODY = ArmBody()
 #: A quick configuration for tests: coarser grids, fewer steps.
 FAST = InitConfig(grid_size=80, refine_grid_size=160, n_scales=12, n_cameras=3, n_poses=64,
                   refine_steps=20, n_refine=2)
-
-
-def _move(a: torch.Tensor, b: torch.Tensor, n: int = 8) -> torch.Tensor:
-    t = torch.linspace(0, 1, n).unsqueeze(1)
-    return a + t * (b - a)
-
-
-@pytest.fixture(scope="module")
-def ballet_model() -> MotionModel:
-    """Static primitives at the standard poses and moves between them."""
-    eye = torch.eye(4)
-    prims = [Primitive(f"static:{n}", "static", STANDARD_POSES[n].expand(3, 4).clone(), eye,
-                       torch.zeros(4), 0.01 * eye, 10.0, 2.0) for n in POSE_NAMES]
-    for a, b in zip(POSE_NAMES, POSE_NAMES[1:]):
-        m = _move(STANDARD_POSES[a], STANDARD_POSES[b])
-        prims.append(Primitive(f"move:{a}->{b}", "dynamic", m, eye, m[1] - m[0], 0.01 * eye,
-                               8.0, 1.0))
-    k = len(prims)
-    return MotionModel(prims, torch.full((k, k), 1.0 / k), torch.full((k,), 1.0 / k), fps=25.0)
 
 
 def _frame(pose: torch.Tensor, camera: Camera, seed: int = 0) -> torch.Tensor:
@@ -167,78 +143,3 @@ def test_candidate_poses(ballet_model: MotionModel) -> None:
     # farthest-point subset: its members are learned poses
     d = torch.cdist(few, all_poses).min(dim=1).values
     assert float(d.max()) < 1e-6
-
-
-def test_foreground_logit_marks_the_figure() -> None:
-    frame = torch.zeros(3, 60, 80)
-    frame[2] = 0.8
-    frame[:, 20:50, 30:45] = torch.tensor([0.1, 0.1, 0.1]).view(3, 1, 1)
-    lo = foreground_logit(frame)
-    assert float(lo[30:40, 33:42].mean()) > 1.0
-    assert float(lo[:10].mean()) < -1.0
-
-
-def test_silhouette_score_gradient_matches_finite_difference() -> None:
-    cam = Camera.fit_to_image(BODY, H, W)
-    frame = _frame(STANDARD_POSES["2nd"], cam)
-    grid = init_mod._Grid(foreground_logit(frame), frame, 160)
-    fig = init_mod._figure(BODY, True)
-    angles = STANDARD_POSES["2nd"].expand(1, 2, 4).clone().requires_grad_(True)
-    scale = torch.tensor([cam.scale * 1.05], requires_grad=True)
-    center = torch.tensor([cam.center])
-    norm = (0.1 * cam.scale) ** 2
-    score = init_mod._fit_score(angles, scale, center, fig, 0.0, grid, norm, 0.5)
-    g_angles, g_scale = torch.autograd.grad(score.sum(), [angles, scale])
-    assert torch.isfinite(g_angles).all() and float(g_angles.abs().sum()) > 0
-    h = 0.5
-    with torch.no_grad():
-        up = init_mod._fit_score(angles, scale + h, center, fig, 0.0, grid, norm, 0.5)
-        down = init_mod._fit_score(angles, scale - h, center, fig, 0.0, grid, norm, 0.5)
-    fd = float((up - down) / (2 * h))
-    assert fd == pytest.approx(float(g_scale), rel=0.2, abs=0.02)
-
-
-# ---------------------------------------------------------------- keypoints
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_keypoints_recovers_camera_and_keypoints(seed: int) -> None:
-    g = torch.Generator().manual_seed(seed)
-    truth = (torch.rand(2, 4, generator=g) - 0.5) * 2.0
-    cam = Camera(scale=170.0 + 30 * float(torch.rand(1, generator=g)), center=(150.0, 100.0))
-    kp = keypoints_2d(truth, BODY, cam)
-    init = initialize_from_keypoints(kp, BODY, (240, 320), steps=120)
-    assert float((init.keypoints - kp).norm(dim=-1).max()) < 2.0
-    assert init.camera.scale == pytest.approx(cam.scale, rel=0.03)
-    assert not init.low_score
-
-
-def test_keypoints_with_model_and_known_camera(ballet_model: MotionModel) -> None:
-    cam = Camera.fit_to_image(BODY, 240, 320)
-    pose = STANDARD_POSES["3rd"].expand(2, 4)
-    kp = keypoints_2d(pose, BODY, cam)
-    init = initialize_from_keypoints(kp, BODY, (240, 320), model=ballet_model, camera=cam,
-                                     steps=100)
-    assert init.camera == cam
-    assert float((init.keypoints - kp).norm(dim=-1).max()) < 1.5
-
-
-def test_keypoints_noisy_input_gives_lower_score() -> None:
-    cam = Camera.fit_to_image(BODY, 240, 320)
-    kp = keypoints_2d(torch.zeros(2, 4), BODY, cam)
-    clean = initialize_from_keypoints(kp, BODY, (240, 320), steps=80)
-    jumbled = kp.clone()
-    jumbled[0, 2] = jumbled[0, 0] + torch.tensor([0.0, -2.0 * BODY.arm_length * cam.scale])
-    bad = initialize_from_keypoints(jumbled, BODY, (240, 320), steps=80)
-    assert bad.score < clean.score
-    assert bad.low_score
-
-
-def test_keypoints_bad_input() -> None:
-    with pytest.raises(ShapeError):
-        initialize_from_keypoints(torch.zeros(2, 2, 2), BODY, (240, 320))
-    with pytest.raises(ValueRangeError):
-        initialize_from_keypoints(torch.full((2, 3, 2), math.nan), BODY, (240, 320))
-    with pytest.raises(InitializationError, match="coincide"):
-        initialize_from_keypoints(torch.full((2, 3, 2), 50.0), BODY, (240, 320))
-    kp = keypoints_2d(torch.zeros(2, 4), BODY, Camera.fit_to_image(BODY, 240, 320))
-    with pytest.raises(InitializationError, match="outside"):
-        initialize_from_keypoints(kp * 10, BODY, (240, 320))

@@ -2,13 +2,13 @@
 
 :func:`initialize_from_keypoints` fits the joint angles and the camera to clicked
 (or detected) keypoints by a differentiable inverse-kinematics fit; it is also
-exported from :mod:`torchballet.track.initialize`.
+exported from :mod:`torchballet.initialize`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import torch
 
@@ -16,19 +16,16 @@ from torchballet._checks import as_float_tensor, check_finite, check_shape
 from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody, forward_kinematics
 from torchballet.errors import InitializationError
+from torchballet.initialize._silhouette import _Adam, _project
+from torchballet.initialize.pose_search import candidate_poses
+from torchballet.initialize.result import Initialization
 from torchballet.learn.model import MotionModel
-from torchballet.track._silhouette import _Adam, _project
-
-if TYPE_CHECKING:
-    from torchballet.track.initialize import Initialization
 
 __all__ = ["initialize_from_keypoints"]
 
 
 def _keypoint_seeds(model: MotionModel | None, n_poses: int) -> torch.Tensor:
     """Starting poses ``(S, J)`` of the inverse kinematics: a coarse grid, plus learned poses."""
-    from torchballet.track.initialize import candidate_poses
-
     rx, ry, rz, el = torch.meshgrid(
         torch.tensor([-1.3, 0.0, 1.3]), torch.tensor([-0.9, 0.0, 0.9]),
         torch.tensor([-1.3, 0.0, 1.3]), torch.tensor([0.3, 1.4]), indexing="ij")
@@ -70,9 +67,6 @@ def initialize_from_keypoints(
         camera: a known camera (then only the angles are fitted).
         steps: Adam steps of each phase.
         min_score: scores below this are flagged ``low_score``.
-        contrast_level: segmentation score per unit of body area (nats per 0.01 m^2
-            at the default framing's scale) above which the colour contrast counts
-            fully in the score; below, the score falls in proportion.
 
     Returns:
         the :class:`Initialization`; its score is ``1 - rms error / (10% of the arm
@@ -91,9 +85,6 @@ def initialize_from_keypoints(
         >>> bool((init.keypoints - keypoints_2d(truth, body, cam)).abs().max() < 1.0)
         True
     """
-    # the result type and the learned poses live with the automatic initialisation
-    from torchballet.track.initialize import Initialization, candidate_poses  # noqa: F811
-
     body = body or ArmBody()
     kp = as_float_tensor(keypoints, "keypoints").to(torch.float32)
     check_shape(kp, (2, 3, 2), "keypoints")
