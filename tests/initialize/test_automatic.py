@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 import torch
 
@@ -14,7 +16,9 @@ from torchballet.initialize import (
     candidate_poses,
     initialize,
 )
+from torchballet.initialize.pose_search import _EdgeTerm
 from torchballet.learn.model import MotionModel
+from torchballet.likelihood import ImageLikelihoodConfig
 from torchballet.render import render_background, render_video
 
 H, W = 120, 160
@@ -87,6 +91,21 @@ def test_background_only_is_flagged(ballet_model: MotionModel) -> None:
     except InitializationError:
         return
     assert init.low_score and init.score < FAST.min_score
+
+
+def test_edge_term_never_fits_widths_at_the_zero_pose(ballet_model: MotionModel) -> None:
+    # The edge term learns its frame at the zero pose, not the dancer's: limb widths
+    # fitted there would be fitted to the wrong lines, whatever the configuration says.
+    cam = Camera.fit_to_image(BODY, H, W)
+    frame = _frame(STANDARD_POSES["2nd"], cam)
+    wide = replace(FAST, likelihood=ImageLikelihoodConfig(texture_model="kl",
+                                                          edge_contrast=False))
+    assert wide.likelihood.fit_widths
+    assert _EdgeTerm(frame, BODY, cam, wide).lik.radius_scale_ is None
+    a = initialize(frame, ballet_model, BODY, camera=cam, config=FAST)
+    b = initialize(frame, ballet_model, BODY, camera=cam, config=wide)
+    torch.testing.assert_close(a.angles, b.angles, rtol=0, atol=0)
+    assert a.score == b.score
 
 
 def test_dancer_scores_above_background(ballet_model: MotionModel) -> None:

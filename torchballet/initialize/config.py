@@ -70,7 +70,7 @@ class InitConfig:
         likelihood: the image-likelihood configuration whose edge term is read; by
             default one that learns nothing from the frame (no width fit, no
             background contrast): at initialisation the pose it would learn at is
-            what is being searched for.
+            what is being searched for. Its ``fit_widths`` is ignored (always off).
     """
 
     grid_size: int = 128

@@ -11,7 +11,7 @@ coordinate ascent.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -81,7 +81,9 @@ class _EdgeTerm:
 
     def __init__(self, frame: torch.Tensor, body: ArmBody, camera: Camera,
                  cfg: InitConfig) -> None:
-        self.lik = ImageLikelihood(body, camera, cfg.likelihood)
+        # Learned at the zero pose, which is not the dancer's: widths fitted there would
+        # be fitted to the wrong lines, so the width fit is off whatever the configuration.
+        self.lik = ImageLikelihood(body, camera, replace(cfg.likelihood, fit_widths=False))
         # The texture term needs a reference appearance; only the edge term is read.
         self.lik.fit_appearance(frame, torch.zeros(2, 4))
         self.obs = self.lik.prepare(frame[None])
