@@ -2,43 +2,33 @@
 
 from __future__ import annotations
 
-from html.parser import HTMLParser
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 import torch
 
+from tests.report.page_check import check_page, count_frames
 from torchballet.body import ArmBody, Camera
-from torchballet.errors import ConfigError
+from torchballet.errors import ConfigError, ShapeError
 from torchballet.learn.model import MotionModel, Primitive
 from torchballet.likelihood import ImageLikelihood
 from torchballet.render import render_video
-from torchballet.report.html import (
-    REPORT_FILES,
+from torchballet.report.html import REPORT_FILES, write_html_report
+from torchballet.report.video import (
+    KEY_FRAMES_FILE,
+    VIDEO_FORMATS,
+    VideoFormat,
     annotate_frame,
     browser_video_format,
-    write_html_report,
+    caption_height,
 )
 from torchballet.track import Tracker, TrackResult
 
 H, W, T = 72, 96, 12
 BODY = ArmBody()
-
-
-class _Links(HTMLParser):
-    """Every ``src`` and ``href`` of a page, and its tags."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.links: list[tuple[str, str]] = []
-        self.tags: list[str] = []
-
-    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        self.tags.append(tag)
-        for key, value in attrs:
-            if key in ("src", "href") and value:
-                self.links.append((tag, value))
+TRUTH = [[(0, 6, "hold"), (6, T, "move")]] * 2
 
 
 def _model() -> MotionModel:
@@ -66,60 +56,96 @@ def tracked() -> tuple[torch.Tensor, TrackResult, MotionModel, Camera]:
     return frames, res, model, cam
 
 
-def _check_page(page: Path) -> _Links:
-    parser = _Links()
-    parser.feed(page.read_text(encoding="utf-8"))
-    assert parser.links, "the page references no files"
-    for tag, link in parser.links:
-        assert "://" not in link and not link.startswith("/"), f"{link} is not a local file"
-        f = page.parent / link
-        assert f.is_file(), f"{link} ({tag}) does not exist"
-        if f.suffix == ".png":
-            assert cv2.imread(str(f)) is not None, f"{link} does not open as an image"
-        elif f.suffix in (".webm", ".mp4"):
-            cap = cv2.VideoCapture(str(f))
-            n = 0
-            while cap.read()[0]:
-                n += 1
-            cap.release()
-            assert n == T, f"{link} has {n} frames, expected {T}"
-    return parser
-
-
 def test_report_files_exist_and_open(tracked, tmp_path: Path) -> None:
     frames, res, model, cam = tracked
-    truth = [[(0, 6, "hold"), (6, T, "move")]] * 2
     page = write_html_report(tmp_path / "rep", frames, res, model, BODY, cam, fps=25.0,
-                             true_segments=truth, n_particles=16)
-    parser = _check_page(page)
-    assert "video" in parser.tags
-    shown = {link for _, link in parser.links}
+                             true_segments=TRUTH, n_particles=16)
+    found = check_page(page, T)
+    fmt = browser_video_format()
+    assert fmt is not None and fmt.plays_in_browser, "this machine's OpenCV writes VP8 WebM"
+    assert "video" in found.tags and found.videos == {"overlay" + fmt.suffix: T}
+    assert fmt.codec in found.text  # the page says which codec the video has
     for name in ("primitive_probs.png", "confidence.png", "segments.png", "primitives.png"):
-        assert name in shown
+        assert name in found.files
     assert {p.name for p in page.parent.iterdir()} <= set(REPORT_FILES)
+    # the video: frame and top view side by side under the caption strip
+    cap = cv2.VideoCapture(str(page.parent / ("overlay" + fmt.suffix)))
+    size = (int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)), int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)))
+    ok, first = cap.read()
+    cap.release()
+    assert ok and size == (caption_height(W + H) + H, W + H)
+    assert first[: caption_height(W + H)].max() > 100  # the caption has text
+    # the readable names, not the symbols, and the primitives listed by number
+    assert "move:a->b" not in found.text and "hold arm sideways" in found.text
 
 
 def test_report_from_frame_iterator_and_no_truth(tracked, tmp_path: Path) -> None:
     frames, res, model, cam = tracked
     page = write_html_report(tmp_path / "rep", (f for f in frames), res, model, BODY, cam)
-    _check_page(page)
-    # a second report into the same folder replaces the first
+    check_page(page, T)
+    # a second report into the same folder replaces the first; other files stay
+    (tmp_path / "rep" / "mine.txt").write_text("keep")
     page = write_html_report(tmp_path / "rep", frames, res, model, BODY, cam, title="again")
     assert "again" in page.read_text(encoding="utf-8")
+    assert (tmp_path / "rep" / "mine.txt").read_text() == "keep"
 
 
-def test_video_format_is_one_the_report_knows() -> None:
-    suffix, fourcc, mime, plays = browser_video_format()
-    assert suffix in (".webm", ".mp4") and len(fourcc) == 4 and mime.startswith("video/")
-    assert isinstance(plays, bool)
+def test_report_uint8_frames(tracked, tmp_path: Path) -> None:
+    frames, res, model, cam = tracked
+    u8 = (frames * 255).round().to(torch.uint8)
+    check_page(write_html_report(tmp_path / "rep", u8, res, model, BODY, cam), T)
 
 
-def test_annotate_frame_draws() -> None:
-    import numpy as np
+@pytest.mark.parametrize("which", ["mjpeg", "none"])
+def test_report_fallback_key_frames(tracked, tmp_path: Path, which: str) -> None:
+    """Without a browser codec the page shows key frames and links the file it has."""
+    frames, res, model, cam = tracked
+    fmt = VIDEO_FORMATS[-1] if which == "mjpeg" else None
+    assert fmt is None or not fmt.plays_in_browser
+    page = write_html_report(tmp_path / "rep", frames, res, model, BODY, cam, video_format=fmt)
+    found = check_page(page, T)
+    assert "video" not in found.tags
+    assert found.images[KEY_FRAMES_FILE] == (caption_height(W + H) + H, 5 * (W + H))
+    if fmt is not None:
+        assert found.videos == {"overlay.avi": T} and "Motion JPEG" in found.text
+    else:
+        assert not found.videos and "no video" in found.text
+    # a later report with a browser codec removes the fallback's files
+    page = write_html_report(tmp_path / "rep", frames, res, model, BODY, cam)
+    assert not (tmp_path / "rep" / KEY_FRAMES_FILE).exists()
+    assert not (tmp_path / "rep" / "overlay.avi").exists()
 
-    img = np.zeros((60, 200, 3), np.uint8)
-    annotate_frame(img, 7, ["hold arm down", "arm down -> arm up"], [0.9, 0.4])
-    assert img.any()
+
+def test_report_constant_velocity(tracked, tmp_path: Path) -> None:
+    frames, _, model, cam = tracked
+    res = Tracker(model, ImageLikelihood(BODY, cam), n_particles=8, seed=0,
+                  dynamics="constant_velocity").track(frames, torch.zeros(2, 4), progress=False)
+    found = check_page(write_html_report(tmp_path / "rep", frames, res, model, BODY, cam), T)
+    assert "primitive_probs.png" not in found.files and "segments.png" not in found.files
+    assert "confidence.png" in found.files and "constant-velocity" in found.text
+
+
+def test_video_formats_and_probe() -> None:
+    fmt = browser_video_format()
+    assert fmt is None or fmt in VIDEO_FORMATS
+    assert [f.suffix for f in VIDEO_FORMATS] == [".webm", ".mp4", ".avi"]
+    assert all(isinstance(f, VideoFormat) and len(f.fourcc) == 4 for f in VIDEO_FORMATS)
+
+
+def test_annotate_frame_draws_within_the_strip() -> None:
+    strip = np.zeros((caption_height(200), 200, 3), np.uint8)
+    long = "arm down -> arm high sideways, elbow bent -> arm down"
+    annotate_frame(strip, 7, [long, "hold arm down"], [0.9, 0.4])
+    assert strip.any()
+    assert strip[:, -3:].max() == 0  # a long name is cut, not drawn past the edge
+
+
+def test_frame_count_mismatch_exception(tracked, tmp_path: Path) -> None:
+    frames, res, model, cam = tracked
+    with pytest.raises(ShapeError, match="more frames"):
+        write_html_report(tmp_path / "r", torch.cat([frames, frames[:1]]), res, model, BODY, cam)
+    with pytest.raises(ShapeError, match=f"{T - 1} frames"):
+        write_html_report(tmp_path / "r", frames[:-1], res, model, BODY, cam)
 
 
 def test_bad_arguments(tracked, tmp_path: Path) -> None:
@@ -128,3 +154,18 @@ def test_bad_arguments(tracked, tmp_path: Path) -> None:
         write_html_report(tmp_path / "r", frames, res, model, BODY, cam, fps=0.0)
     with pytest.raises(ConfigError, match="names"):
         write_html_report(tmp_path / "r", frames, res, model, BODY, cam, names=["one"])
+    with pytest.raises(ConfigError, match="extra figure"):
+        write_html_report(tmp_path / "r", frames, res, model, BODY, cam,
+                          extra_figures=[("missing.png", "x", "y")])
+
+
+def test_video_keeps_every_frame_of_a_long_chunked_video(tracked, tmp_path: Path) -> None:
+    """More frames than one drawing chunk (16): all written, in order."""
+    frames, _, model, cam = tracked
+    long = torch.cat([frames, frames, frames])  # 36 frames
+    res = Tracker(model, ImageLikelihood(BODY, cam), n_particles=8, seed=1).track(
+        long, torch.zeros(2, 4), progress=False)
+    page = write_html_report(tmp_path / "rep", long, res, model, BODY, cam)
+    fmt = browser_video_format()
+    assert fmt is not None
+    assert count_frames(page.parent / ("overlay" + fmt.suffix)) == 3 * T

@@ -2,7 +2,11 @@
 
 Synthesise ballet mocap, learn the motion model, render a frontal and a 45-degree
 video, track both with mixture and constant-velocity dynamics (and mixture without
-the distortion factor), and write a Markdown report with PNG figures.
+the distortion factor), and write a Markdown report with PNG figures (``report.md``)
+and the HTML report of the frontal video tracked with the mixture
+(``report.html``, :func:`~torchballet.report.html.write_html_report`: the overlay
+video, the primitive probabilities against the true segments, the confidence, the
+segmentation, the learned primitives and the error curves of every run).
 """
 
 from __future__ import annotations
@@ -56,10 +60,15 @@ def _prepare_out(out: Path) -> None:
     (out / _MARKER).write_text("made by torchballet demo\n")
 
 
+def _probs_file(view: str) -> str:
+    """The primitive-probability figure of a view (the frontal one is the HTML report's)."""
+    return "primitive_probs.png" if view == "frontal" else f"primitive_probs_{view}.png"
+
+
 def run_demo(
     out: str | Path = "torchballet-out", seed: int = 0, config: DemoConfig | None = None
 ) -> int:
-    """Run the demo, writing figures, videos, the model and ``report.md`` into ``out``.
+    """Run the demo, writing figures, videos, the model, ``report.md`` and ``report.html``.
 
     Returns:
         the process exit code (0 on success).
@@ -71,15 +80,22 @@ def run_demo(
 
     from torchballet.body import ArmBody, Camera, keypoints_2d
     from torchballet.data import synthetic_ballet
-    from torchballet.evaluate.metrics import arm_length_px, keypoint_errors, lost_share
+    from torchballet.evaluate.metrics import (
+        LOST_FRACTION,
+        arm_length_px,
+        keypoint_errors,
+        lost_share,
+    )
     from torchballet.evaluate.presets import build_tracker
     from torchballet.learn import fit_clips
     from torchballet.learn.free_mode import fit_free_mode
     from torchballet.render import render_video
     from torchballet.render.io import write_video
     from torchballet.render.overlay import draw_overlay
+    from torchballet.report.html import write_html_report
     from torchballet.report.learn_plots import plot_segmentation, plot_vocabulary_graph
     from torchballet.report.poses import plot_clip_segments, plot_standard_poses
+    from torchballet.report.track_figures import display_names, plot_primitive_probs
 
     cfg = config or DemoConfig()
     torch.set_num_threads(cfg.threads)
@@ -109,6 +125,10 @@ def run_demo(
     test = synthetic_ballet(n_sequences=1, fps=cfg.fps, seed=seed + 1000)[0]
     n_frames = min(cfg.n_frames, test.n_frames)
     truth_angles = test.angles[:n_frames]
+    truth_segments = [[(s, min(e, n_frames), lab) for s, e, lab in arm if s < n_frames]
+                      for arm in test.segments]
+    names = display_names(model, body)
+    shown = None  # the run the HTML report shows: frontal, mixture
     rows = []
     curves: dict[str, torch.Tensor] = {}
     arm_px: dict[str, float] = {}
@@ -157,24 +177,20 @@ def run_demo(
                 fig.savefig(out / f"overlay_{view}.png", dpi=90)
                 plt.close(fig)
                 assert res.primitive_probs is not None  # mixture dynamics always set it
-                probs = res.primitive_probs[0, :, 0]  # (T, K) right arm
-                fig, ax = plt.subplots(figsize=(9, 3))
-                ax.imshow(probs.T.numpy(), aspect="auto", origin="lower", cmap="viridis")
-                ax.set_xlabel("frame")
-                ax.set_ylabel("primitive")
-                ax.set_yticks(range(model.n_primitives))
-                ax.set_yticklabels([p.name for p in model.primitives], fontsize=6)
-                ax.set_title(f"primitive probabilities, right arm ({view})")
-                fig.tight_layout()
-                fig.savefig(out / f"primitive_probs_{view}.png", dpi=90)
-                plt.close(fig)
+                if view == "frontal":  # its figures come with the HTML report
+                    shown = (frames, res, cam)
+                else:
+                    free = None if res.free_probs is None else res.free_probs[0]
+                    plot_primitive_probs(out / _probs_file(view),
+                                         res.primitive_probs[0], names, free_probs=free,
+                                         true_segments=truth_segments, fps=cfg.fps)
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.2), sharey=True)
     for ax, view in zip(axes, ("frontal", "45deg")):
         for key, err in curves.items():
             if key.startswith(view):
                 ax.plot(100 * err.numpy() / arm_px[view], label=key.split("/")[1], lw=1)
-        ax.axhline(15, color="k", ls=":", lw=0.8)
+        ax.axhline(100 * LOST_FRACTION, color="k", ls=":", lw=0.8)
         ax.set_title(view)
         ax.set_xlabel("frame")
     axes[0].set_ylabel("keypoint error (% arm length)")
@@ -185,6 +201,19 @@ def run_demo(
 
     # 4. Report.
     (out / "metrics.json").write_text(json.dumps(rows, indent=2))
+    assert shown is not None
+    frames, res, cam = shown
+    write_html_report(
+        out, frames, res, model, body, cam, fps=cfg.fps, names=names, true_segments=truth_segments,
+        n_particles=cfg.n_particles, title="torchballet demo: synthetic ballet, frontal view",
+        notes=[f"A held-out synthetic clip (seed {seed + 1000}) rendered from the front and "
+               f"tracked with the learned mixture dynamics; report.md compares every view "
+               f"and dynamics ({len(rows)} runs)."],
+        details={"training clips": len(clips), "dynamics": "mixture", "seed": seed},
+        extra_figures=[("errors.png", "Keypoint error of every run",
+                        "Mean elbow and wrist error per frame in % of the arm's length in the "
+                        f"image, both views and all dynamics (dotted: {100 * LOST_FRACTION:g}%, "
+                        "beyond which a frame counts as lost).")])
     lines += [
         f"Seed {seed}; {len(clips)} synthetic training clips at {cfg.fps:g} fps; "
         f"test videos of {n_frames} frames, {cfg.n_particles} particles.",
@@ -209,6 +238,9 @@ def run_demo(
         "",
         "## Tracking",
         "",
+        "The HTML report of the frontal video tracked with the mixture, with its overlay "
+        "video: [report.html](report.html).",
+        "",
         "| view | dynamics | mean error (px) | error (% arm) | lost frames (%) | frames/s |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
@@ -224,11 +256,11 @@ def run_demo(
             "",
             f"![overlay](overlay_{view}.png)",
             "",
-            f"![probs](primitive_probs_{view}.png)",
+            f"![probs]({_probs_file(view)})",
             "",
         ]
     (out / "report.md").write_text("\n".join(lines))
-    print("[4/4] report written to", out / "report.md")
+    print("[4/4] reports written to", out / "report.md", "and", out / "report.html")
     print()
     print(
         f"{'view':8s} {'dynamics':22s} {'err px':>7s} {'err %arm':>8s} {'lost %':>7s} {'fps':>6s}"

@@ -1,10 +1,10 @@
 """A figure per primitive: its mean trajectory as a row of stick figures.
 
-Each row is one primitive: ``n_poses`` stick figures at evenly spaced points of
-its length-normalised mean trajectory (both arms at the primitive's angles, the
-left arm mirrored as the angle convention stores it), titled with its readable
-name (:func:`torchballet.learn.naming.primitive_names`). Drawn with matplotlib's
-object API on the Agg canvas (no pyplot state, no display).
+Each row is one primitive (or ``columns`` of them side by side): ``n_poses`` stick
+figures at evenly spaced points of its length-normalised mean trajectory (both arms
+at the primitive's angles, the left arm mirrored as the angle convention stores it),
+titled with its readable name (:func:`torchballet.learn.naming.primitive_names`).
+Drawn with matplotlib's object API on the Agg canvas (no pyplot state, no display).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ def plot_primitives(
     n_poses: int = 5,
     primitives: Sequence[int] | None = None,
     body: ArmBody | None = None,
+    columns: int = 1,
 ) -> Path:
     """Save one row of stick figures per primitive along its mean trajectory.
 
@@ -44,15 +45,19 @@ def plot_primitives(
         n_poses: figures per row (``>= 1``; a static primitive gets one).
         primitives: indices to draw (default all ``K``).
         body: the body model; adult defaults when ``None``.
+        columns: primitives side by side per row (``>= 1``).
 
     Returns:
         The path written.
 
     Raises:
-        ConfigError: ``n_poses < 1``, or names / indices that do not fit ``K``.
+        ConfigError: ``n_poses < 1``, ``columns < 1``, or names / indices that do not
+            fit ``K``.
     """
     if n_poses < 1:
         raise ConfigError(f"n_poses must be >= 1, got {n_poses}")
+    if columns < 1:
+        raise ConfigError(f"columns must be >= 1, got {columns}")
     prims = list(model.primitives)
     if names is None:
         names = primitive_names([p.mean for p in prims], [p.kind for p in prims])
@@ -67,14 +72,18 @@ def plot_primitives(
     reach = body.shoulder_half_width + body.arm_length + body.hand_length
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(1.7 * n_poses + 0.5, 1.9 * len(rows) + 0.3))
+    n_cols = min(columns, len(rows))
+    n_rows = -(-len(rows) // n_cols)
+    fig = Figure(figsize=(1.7 * n_poses * n_cols + 0.5, 1.9 * n_rows + 0.3))
     FigureCanvasAgg(fig)
-    for r, k in enumerate(rows):
+    for i, k in enumerate(rows):
+        r, col = divmod(i, n_cols)
         mean = prims[k].mean.detach().to(torch.float32)
         count = 1 if prims[k].kind == "static" else n_poses
         at = torch.linspace(0, mean.shape[0] - 1, count).round().long()
         for c, t in enumerate(at.tolist()):
-            ax = fig.add_subplot(len(rows), n_poses, r * n_poses + c + 1)
+            ax = fig.add_subplot(n_rows, n_poses * n_cols, r * n_poses * n_cols
+                                 + col * n_poses + c + 1)
             _draw_figure(ax, mean[t].expand(2, -1), body, cam)
             ax.set_xlim(-reach, reach)
             ax.set_ylim(body.torso_height + 0.1, -(body.arm_length + body.hand_length + 0.05))
