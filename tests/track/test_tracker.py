@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, NamedTuple
 
@@ -509,3 +510,49 @@ def test_no_init_angles_asks_the_likelihood() -> None:
 
     res = Tracker(up_down_model(), FirstFrameIsThePose(0.1), n_particles=32).track(truth)
     assert rmse(res.angles[0], truth) < 0.1
+
+
+def _far_jump(sharp: float = 0.02) -> tuple[torch.Tensor, MixtureConfig, AngleLikelihood]:
+    # Every arm free with a wide prior N(0, 0.5^2) per joint; the arm jumps 0.6 rad on
+    # every joint and the likelihood is sharp: a 64-particle draw rarely lands near it.
+    cfg = MixtureConfig(free_enter=1.0, free_leave=0.0, free_velocity_std=0.5,
+                        free_position_std=0.0, init_std=0.0, jump_fraction=0.0,
+                        relocate_fraction=0.0)
+    obs = torch.stack([torch.zeros(2, 4), torch.full((2, 4), 0.6)])
+    return obs, cfg, AngleLikelihood(sharp, wrap=False)
+
+
+def test_annealed_layers_find_a_far_sharp_peak() -> None:
+    obs, cfg, lik = _far_jump()
+    errs = {}
+    for layers in (0, 3):
+        c = dataclasses.replace(cfg, anneal_layers=layers)
+        e = []
+        for seed in range(6):
+            res = Tracker(up_down_model(), lik, n_particles=64, seed=seed,
+                          mixture_config=c).track(obs, torch.zeros(2, 4))
+            e.append(float((res.angles[0, 1] - 0.6).abs().mean()))
+        errs[layers] = sum(e) / len(e)
+    assert errs[3] < 0.5 * errs[0], errs
+
+
+def test_annealed_layers_resample_every_frame_and_keep_videos_apart() -> None:
+    obs, cfg, lik = _far_jump(0.1)
+    c = dataclasses.replace(cfg, anneal_layers=2)
+    dyn = MixtureDynamics(up_down_model(), c)
+    assert dyn.resamples_in_refine and not MixtureDynamics(up_down_model(), cfg).resamples_in_refine
+    tr = Tracker(up_down_model(), lik, n_particles=32, seed=3, mixture_config=c,
+                 ess_threshold=0.0)
+    one = tr.track(obs, torch.zeros(2, 4), keep_history=True)
+    assert one.history is not None and all(bool(h.resampled.all()) for h in one.history[1:])
+    both = tr.track(torch.stack([obs, obs + 0.1]), torch.zeros(2, 2, 4))
+    assert torch.equal(both.angles[0], one.angles[0])
+    again = tr.track(obs, torch.zeros(2, 4))
+    assert torch.equal(again.angles, one.angles)
+
+
+def test_anneal_config_is_checked() -> None:
+    with pytest.raises(ConfigError, match="anneal"):
+        MixtureConfig(anneal_layers=-1)
+    with pytest.raises(ConfigError, match="anneal"):
+        MixtureConfig(anneal_survival=1.0)

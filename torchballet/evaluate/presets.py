@@ -256,3 +256,11 @@ register(
         description="image-driven re-draws and gradient drift of free arms",
     )
 )
+register(
+    TrackerPreset(
+        "mixture_anneal",
+        "mixture",
+        mixture=MixtureConfig(anneal_layers=3),
+        description="the default mixture with 3 annealed search layers per frame (bodytrack's APF)",
+    )
+)

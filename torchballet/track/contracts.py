@@ -205,9 +205,13 @@ class DynamicsModel(ABC, Generic[S]):
 
     Attributes:
         n_primitives: ``K``, the size of the discrete state (0 when there is none).
+        resamples_in_refine: True when :meth:`refine` resamples the particles (an
+            annealed search): it then needs equal incoming weights, so the tracker
+            resamples after every frame whatever its ``ess_threshold``.
     """
 
     n_primitives: int = 0
+    resamples_in_refine: bool = False
 
     @abstractmethod
     def initialize(

@@ -25,7 +25,7 @@ from torchballet.track._tables import categorical, rows
 from torchballet.track.contracts import DynamicsModel, FrameScore, check_init_angles
 from torchballet.track.generators import Generators
 from torchballet.track.mixture_config import MixtureConfig
-from torchballet.track.proposals import gradient_drift, image_jump, make_bank
+from torchballet.track.proposals import anneal, gradient_drift, image_jump, make_bank
 
 __all__ = ["MixtureConfig", "MixtureState", "MixtureDynamics", "mean_at_phase"]
 
@@ -325,6 +325,11 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         jumped = None if on.jumped is None else on.jumped & ~(free | back)
         return MixtureState(angles, k, ph, s, jumped, free, velocity)
 
+    @property
+    def resamples_in_refine(self) -> bool:  # type: ignore[override]
+        """True with annealed layers (:func:`~torchballet.track.proposals.anneal`)."""
+        return self.config.anneal_layers > 0
+
     def log_weight_correction(self, state: MixtureState) -> torch.Tensor | None:
         """Importance factors of the jump and gradient proposals, log, :math:`(B, P, A)`.
 
@@ -386,6 +391,8 @@ class MixtureDynamics(DynamicsModel[MixtureState]):
         state = gradient_drift(self, state, previous, frame.grad)
         if self.config.image_jump_fraction > 0:
             state = image_jump(self, state, frame, generator)
+        if self.config.anneal_layers > 0:
+            state = anneal(self, state, frame, generator)
         return state
 
     def _relocate(

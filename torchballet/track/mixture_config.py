@@ -93,6 +93,17 @@ class MixtureConfig:
         bank_size: poses in the bank: half the points of the mean trajectories
             (evenly subsampled), half spread over the training poses' range (in the
             free mode when ``free_mode``).
+        anneal_layers: annealed search layers before the frame's final weighting
+            (Deutscher's annealed particle filter, as bodytrack runs it): each layer
+            weights the particle-arms by the likelihood raised to a small power,
+            resamples them and diffuses their angles by a share of the cloud's
+            spread, so a fast arm is found by a coarse-to-fine search; the tracker
+            then resamples every frame. 0 disables.
+        anneal_survival: each layer's power is chosen so that the weights keep this
+            effective share of the particles (Deutscher's survival rate ``alpha``).
+        anneal_spread: a layer's diffusion std per joint, as a share of the weighted
+            particle std of that joint (the search narrows layer by layer).
+        anneal_min_std: radians, the smallest diffusion std per joint.
     """
 
     pull: float = 0.2
@@ -122,6 +133,10 @@ class MixtureConfig:
     image_jump_fraction: float = 0.0
     image_jump_prior: float = 0.01
     bank_size: int = 256
+    anneal_layers: int = 0
+    anneal_survival: float = 0.5
+    anneal_spread: float = 0.5
+    anneal_min_std: float = 0.01
 
     @classmethod
     def paper(cls) -> MixtureConfig:
@@ -213,6 +228,16 @@ class MixtureConfig:
             raise ConfigError(
                 "MixtureConfig needs image_jump_fraction in [0, 1) and image_jump_prior in "
                 f"(0, 1), got {self.image_jump_fraction}, {self.image_jump_prior}"
+            )
+        if self.anneal_layers < 0 or not 0.0 < self.anneal_survival < 1.0:
+            raise ConfigError(
+                "MixtureConfig needs anneal_layers >= 0 and anneal_survival in (0, 1), got "
+                f"{self.anneal_layers}, {self.anneal_survival}"
+            )
+        if not (self.anneal_spread >= 0 and self.anneal_min_std >= 0):
+            raise ConfigError(
+                "MixtureConfig needs anneal_spread >= 0 and anneal_min_std >= 0, got "
+                f"{self.anneal_spread}, {self.anneal_min_std}"
             )
         if self.bank_size < 2:
             raise ConfigError(f"MixtureConfig.bank_size must be >= 2, got {self.bank_size}")

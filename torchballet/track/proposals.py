@@ -22,7 +22,7 @@ from torchballet.track.generators import Generators
 if TYPE_CHECKING:
     from torchballet.track.mixture import MixtureDynamics, MixtureState
 
-__all__ = ["make_bank", "gradient_drift", "image_jump"]
+__all__ = ["make_bank", "gradient_drift", "image_jump", "anneal"]
 
 
 def make_bank(
@@ -161,3 +161,73 @@ def image_jump(
         angles=angles, primitive=k, phase=ph, speed=speed, jumped=jumped, free=free,
         velocity=velocity, proposal_log_weight=logw, image_jumped=redraw,
     )
+
+
+def _tempering_step(ll: torch.Tensor, room: torch.Tensor, survival: float) -> torch.Tensor:
+    """Per row, the largest power ``d <= room`` keeping ``ESS(exp(d ll)) >= survival P``.
+
+    ``ll`` :math:`(N, P)` float64 with finite values; ``room`` :math:`(N,)`. Bisection
+    (24 halvings) where the whole ``room`` would keep fewer particles.
+    """
+    p = ll.shape[-1]
+    target = survival * p
+
+    def ess(d: torch.Tensor) -> torch.Tensor:
+        w = torch.softmax(d.unsqueeze(-1) * ll, dim=-1)
+        return 1.0 / (w * w).sum(-1)
+
+    ok = ess(room) >= target
+    lo = torch.zeros_like(room)
+    hi = room.clone()
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        good = ess(mid) >= target
+        lo = torch.where(good, mid, lo)
+        hi = torch.where(good, hi, mid)
+    return torch.where(ok, room, lo)
+
+
+def anneal(
+    dyn: MixtureDynamics, state: MixtureState, frame: FrameScore, generator: Generators
+) -> MixtureState:
+    """Annealed search layers (``anneal_layers`` > 0) before the frame's final weighting.
+
+    Deutscher, Blake and Reid's annealed particle filter (as bodytrack runs it): each
+    layer weights every arm's particles by ``l^d`` (``l`` this frame's likelihood of the
+    arm, ``d`` chosen so the weights keep an ``anneal_survival`` share of effective
+    particles), resamples them (systematic, per arm) and diffuses their angles by
+    ``anneal_spread`` times the weighted particle std of each joint (at least
+    ``anneal_min_std``), so the search narrows layer by layer. The powers sum to at most
+    1; the tracker's own weighting by ``l`` is the last layer. The importance factors of
+    the jump proposals enter the first layer's weights (and are then spent). Like the
+    annealed particle filter this is a search, not an exact sampler: the frame's
+    posterior comes out sharper than Bayes' rule would make it.
+    """
+    from torchballet.track.filter import gather_particles
+    from torchballet.track.resampling import systematic
+
+    c = dyn.config
+    b, p, a = state.primitive.shape
+    j = state.angles.shape[-1]
+    fix = dyn.log_weight_correction(state)
+    beta = torch.zeros(b * a, dtype=torch.float64)
+    for layer in range(c.anneal_layers):
+        ll = frame.arms(state.angles).detach().to(torch.float64)  # (B, P, A)
+        ll = torch.nan_to_num(ll, nan=-1e30, posinf=-1e30, neginf=-1e30).clamp_min(-1e30)
+        rows_ll = ll.permute(0, 2, 1).reshape(b * a, p)
+        d = _tempering_step(rows_ll, (1.0 - beta).clamp_min(0.0), c.anneal_survival)
+        beta = beta + d
+        logw = d.unsqueeze(-1) * rows_ll
+        if layer == 0 and fix is not None:
+            logw = logw + fix.detach().to(torch.float64).permute(0, 2, 1).reshape(b * a, p)
+        w = torch.softmax(logw, dim=-1).reshape(b, a, p, 1)
+        x = state.angles.permute(0, 2, 1, 3).to(torch.float64)  # (B, A, P, J)
+        mean = (w * x).sum(2, keepdim=True)
+        std = ((w * (x - mean) ** 2).sum(2).clamp_min(0.0).sqrt())  # (B, A, J)
+        sigma = (c.anneal_spread * std).clamp_min(c.anneal_min_std).to(state.angles.dtype)
+        idx = G.by_video(systematic, [a] * b, generator, logw)  # (B * A, P)
+        state = gather_particles(state, idx.reshape(b, a, p).permute(0, 2, 1))
+        noise = sigma.unsqueeze(1) * G.randn((b, p, a, j), generator, state.angles.dtype)
+        velocity = None if state.velocity is None else state.velocity + noise
+        state = state._replace(angles=state.angles + noise, velocity=velocity)
+    return state._replace(jumped=None, proposal_log_weight=None, image_jumped=None)

@@ -347,7 +347,7 @@ class Tracker:
                 log_likelihood=functools.partial(score, obs=obs),
                 predict=None if t == 0 else functools.partial(step, obs=obs),
                 resampler=self.resampling,
-                ess_threshold=self.ess_threshold,
+                ess_threshold=1.0 if dyn.resamples_in_refine else self.ess_threshold,
                 generator=gen,
             )
             w = res.log_weights.exp().to(torch.float32)  # (B, P) or (B, P, A)
