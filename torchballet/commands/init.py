@@ -1,9 +1,9 @@
 """``torchballet init VIDEO --model M.pt --out DIR``: the first pose and the camera, automatically.
 
 Finds the dancer in one frame of ``VIDEO`` (the first unless ``--frame``) with
-:func:`torchballet.track.initialize.initialize`, or fits the 2-D keypoints a user
+:func:`torchballet.initialize.initialize`, or fits the 2-D keypoints a user
 clicked (``--keypoints kp.json``) with
-:func:`~torchballet.track.initialize.initialize_from_keypoints`, and writes into
+:func:`~torchballet.initialize.initialize_from_keypoints`, and writes into
 ``--out``:
 
 * ``init.json``: ``{"angles": [[4 right-arm], [4 left-arm]], "units": "rad"}``, the

@@ -2,7 +2,7 @@
 
 Rendered videos of known motion with the camera moved off the default framing
 (scale ``0.85-1.2`` times :meth:`Camera.fit_to_image`'s, centre shifted up to
-``+-15`` pixels): :func:`~torchballet.track.initialize.initialize` on the first
+``+-15`` pixels): :func:`~torchballet.initialize.initialize` on the first
 frame, pose and camera unknown; the first frame's elbow and wrist error in % of the
 arm's length in the image; then the tracker (default mixture) from that
 initialisation for the whole clip. Beside it, in the same run, the simple baseline a

@@ -197,7 +197,7 @@ def evaluate_real_video(
         frames: frames tracked from the start.
         particles: tracker particles ``P``.
         keypoints: clicked shoulder/elbow/wrist pixels of frame 0 :math:`(A=2, 3, 2)`
-            (:func:`~torchballet.track.initialize.initialize_from_keypoints`); ``None``
+            (:func:`~torchballet.initialize.initialize_from_keypoints`); ``None``
             initialises automatically.
         body: the body model; adult defaults when ``None``.
         seed: the tracker's seed.
