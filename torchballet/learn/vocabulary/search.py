@@ -115,6 +115,12 @@ class Vocabulary:
     complete: bool = True
 
 
+def _forced_word(s: str, lo: int, hi: int, V: list[str], at_end: bool) -> str | None:
+    """The first word of ``V`` that the stretch ``s[lo:hi]`` starts (``at_end``: ends) with."""
+    match = s.endswith if at_end else s.startswith
+    return next((v for v in V if match(v, lo, hi)), None)
+
+
 class _Node(NamedTuple):
     """A search node after propagation: what is parsed, and where to branch."""
 
@@ -317,26 +323,21 @@ class _Search:
             changed = True
             while changed and lo < hi:
                 changed = False
-                for v in V:
-                    if s.startswith(v, lo, hi):
-                        c = counts[v]
-                        S += xlog2x(c + 1) - xlog2x(c)
-                        counts[v] = c + 1
-                        M += 1
-                        lo += len(v)
-                        changed = True
+                for at_end in (False, True):  # the front first, then the back
+                    if lo >= hi:
                         break
-                if lo >= hi:
-                    break
-                for v in V:
-                    if s.endswith(v, lo, hi):
-                        c = counts[v]
-                        S += xlog2x(c + 1) - xlog2x(c)
-                        counts[v] = c + 1
-                        M += 1
+                    v = _forced_word(s, lo, hi, V, at_end)
+                    if v is None:
+                        continue
+                    c = counts[v]
+                    S += xlog2x(c + 1) - xlog2x(c)
+                    counts[v] = c + 1
+                    M += 1
+                    if at_end:
                         hi -= len(v)
-                        changed = True
-                        break
+                    else:
+                        lo += len(v)
+                    changed = True
             if lo < hi:
                 stretches.append((sid, lo, hi))
         if not stretches:
