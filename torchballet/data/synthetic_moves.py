@@ -42,7 +42,7 @@ from typing import NamedTuple
 import torch
 
 from torchballet.data.clip import LabeledClip, Segment
-from torchballet.errors import ConfigError
+from torchballet.data.synthetic import _check_common, _check_count
 
 __all__ = [
     "EXERCISE_POSES",
@@ -310,15 +310,9 @@ def synthetic_exercises(
         >>> clips[0].angles.shape[1:], len(clips[0].behaviours)
         (torch.Size([2, 4]), 2)
     """
-    for nm, v in (("n_sequences", n_sequences), ("n_exercises", n_exercises)):
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise ConfigError(f"{nm} must be a positive int, got {v!r}")
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
-        raise ConfigError(f"fps must be a positive finite number, got {fps!r}")
-    if not (isinstance(noise_std, (int, float)) and noise_std >= 0):
-        raise ConfigError(f"noise_std must be >= 0, got {noise_std!r}")
-    if not isinstance(seed, int) or isinstance(seed, bool):
-        raise ConfigError(f"seed must be an int, got {seed!r}")
+    _check_count("n_sequences", n_sequences)
+    _check_count("n_exercises", n_exercises)
+    _check_common(fps, seed, noise_std)
     g = torch.Generator().manual_seed(seed)
     return [
         _clip(g, n_exercises, float(fps), float(noise_std), f"exercises_s{seed}_{i:03d}")
