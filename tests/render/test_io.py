@@ -9,6 +9,7 @@ from torchballet.body import ArmBody, Camera
 from torchballet.data import read_video
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.render import render_video, write_video
+from torchballet.render.io import write_image
 
 H, W = 48, 64
 
@@ -30,6 +31,14 @@ def test_folder_round_trip_is_lossless_to_8_bits(tmp_path: Path, clip: torch.Ten
     assert back.shape == clip.shape and back.dtype == torch.float32
     assert float((back - clip).abs().max()) <= 0.5 / 255 + 1e-6
     assert fps == 25.0
+
+
+def test_write_image(tmp_path: Path, clip: torch.Tensor) -> None:
+    p = write_image(tmp_path / "one.png", clip[3])
+    back, _ = read_video(p)
+    assert float((back[0] - clip[3]).abs().max()) <= 0.5 / 255 + 1e-6
+    with pytest.raises(ConfigError, match="could not write"):
+        write_image(tmp_path / "missing" / "one.png", clip[3])
 
 
 @pytest.mark.parametrize("name", ["v.mp4", "v.avi"])

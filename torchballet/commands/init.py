@@ -195,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
     from torchballet.body import ArmBody
     from torchballet.initialize import initialize, initialize_from_keypoints
     from torchballet.learn.model import MotionModel
+    from torchballet.render.io import write_image
     from torchballet.render.overlay import draw_overlay
 
     plan = _io.OutputPlan("init", overwrite=args.overwrite)
@@ -221,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
         (d / "init.json").write_text(json.dumps(pose, indent=1))
         (d / "init_fit.json").write_text(json.dumps(fit, indent=1))
         (d / "camera.json").write_text(json.dumps(camera_to_dict(init.camera, (h, w)), indent=1))
-        _write_png(d / "init.png", overlay)
+        write_image(d / "init.png", overlay)
     print(f"initialised on frame {args.frame} ({method}): score {init.score:.2f}; wrote "
           f"{', '.join(str(out / f) for f in OUTPUT_FILES)}")
     if init.low_score:
@@ -231,11 +232,3 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 0
-
-
-def _write_png(path: Path, image: torch.Tensor) -> None:
-    import cv2
-
-    rgb = (image.clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).numpy()
-    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[:, :, ::-1])):
-        raise OSError(f"{path}: OpenCV could not write the image")

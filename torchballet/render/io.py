@@ -17,7 +17,7 @@ from torchballet._checks import check_finite, check_shape
 from torchballet.data.video import image_files
 from torchballet.errors import ConfigError, ShapeError
 
-__all__ = ["write_video", "VIDEO_SUFFIXES"]
+__all__ = ["write_video", "write_image", "VIDEO_SUFFIXES"]
 
 #: File suffixes written as video containers, with the writer's codec.
 VIDEO_SUFFIXES: dict[str, str] = {".mp4": "mp4v", ".avi": "MJPG"}
@@ -108,7 +108,25 @@ def _write_folder(path: Path, frames: torch.Tensor, overwrite: bool) -> Path:
     for f in existing:
         f.unlink()
     for t in range(frames.shape[0]):
-        f = path / f"frame_{t:05d}.png"
-        if not cv2.imwrite(str(f), _to_bgr_u8(frames[t])):
-            raise ConfigError(f"{f}: OpenCV could not write the image")
+        write_image(path / f"frame_{t:05d}.png", frames[t])
+    return path
+
+
+def write_image(path: str | Path, frame: torch.Tensor) -> Path:
+    """Write one frame as an image file, its format (PNG, JPEG, ...) from the suffix.
+
+    Args:
+        path: the file; an existing one is replaced.
+        frame: float RGB in [0, 1] with shape :math:`(3, H, W)`; values outside
+            [0, 1] are clipped.
+
+    Returns:
+        the path written.
+
+    Raises:
+        ConfigError: OpenCV could not write the file (unknown suffix, no folder, ...).
+    """
+    path = Path(path)
+    if not cv2.imwrite(str(path), _to_bgr_u8(frame)):
+        raise ConfigError(f"{path}: OpenCV could not write the image")
     return path
