@@ -334,9 +334,13 @@ def merge_primitives(
             f"alpha >= 0, beta >= 0 and min_length >= 1 needed, got {alpha}, {beta}, {min_length}"
         )
     data, offsets, st = _inputs(sequences, segments, n_primitives, static)
+
+    def energy_of(segs: Sequence[Sequence[IndexSegment]]) -> float:
+        return _energy(data, *_flatten(segs, offsets), n_primitives, st, alpha, beta, min_length)
+
     cur = [list(s) for s in segments]
     starts, lengths, labels = _flatten(cur, offsets)
-    energy = _energy(data, starts, lengths, labels, n_primitives, st, alpha, beta, min_length)
+    energy = energy_of(cur)
     energies = [energy]
     limit = n_primitives if max_merges is None else max_merges
     d = _deltas(data, starts, lengths, labels, n_primitives, st, alpha, min_length)
@@ -351,14 +355,10 @@ def merge_primitives(
         new = [[(s, e, keep if k == drop else k) for s, e, k in segs] for segs in cur]
         if bool(st[keep]):
             fused = [_fuse(segs, keep) for segs in new]
-            f_s, f_l, f_lab = _flatten(fused, offsets)
-            e_f = _energy(data, f_s, f_l, f_lab, n_primitives, st, alpha, beta, min_length)
-            n_s, n_l, n_lab = _flatten(new, offsets)
-            e_n = _energy(data, n_s, n_l, n_lab, n_primitives, st, alpha, beta, min_length)
-            if e_f <= e_n:
+            if energy_of(fused) <= energy_of(new):
                 new = fused
         starts, lengths, labels = _flatten(new, offsets)
-        e_new = _energy(data, starts, lengths, labels, n_primitives, st, alpha, beta, min_length)
+        e_new = energy_of(new)
         assert e_new < energy + 1e-9 * max(1.0, abs(energy)), (e_new, energy)
         cur, energy = new, e_new
         energies.append(energy)
