@@ -58,7 +58,7 @@ from torchballet.track.pseudo_observations import (
     likelihood_information,
     unwrap_information,
 )
-from torchballet.track.resampling import normalize_log_weights
+from torchballet.track.resampling import ess_of_normalized, normalize_log_weights
 from torchballet.track.result import TrackResult
 from torchballet.track.rts import GaussianTrack, rts_smooth
 
@@ -329,7 +329,7 @@ def smooth(
         covariance=cov.to(torch.float32),
         particle_angles=particle_angles.to(torch.float32),
         log_weights=log_w.to(torch.float32),
-        ess=(1.0 / (w**2).sum(2)).to(torch.float32),
+        ess=ess_of_normalized(log_w.movedim(2, -1)).to(torch.float32),
         informative=informative,
         primitive_probs=torch.stack(probs_out, 1) if len(probs_out) == t_len else None,
         free_probs=torch.stack(free_out, 1) if len(free_out) == t_len else None,
