@@ -463,3 +463,11 @@ def test_exception_amc_not_a_file(tmp_path):
     assert info.value.path == str(tmp_path / "missing.amc")
     with pytest.raises(ParseError, match="folder"):
         load_amc(a, tmp_path)
+
+
+def test_cmu_trial_files() -> None:
+    from pathlib import Path
+
+    from torchballet.data.amc import cmu_trial_files
+
+    assert cmu_trial_files("d", "86_01") == (Path("d/86.asf"), Path("d/86_01.amc"))

@@ -30,7 +30,7 @@ from torchballet.data.asf import parse_asf
 from torchballet.data.clip import MotionClip
 from torchballet.errors import ConfigError, ParseError
 
-__all__ = ["AmcMotion", "MocapSkeleton", "parse_amc", "load_amc"]
+__all__ = ["AmcMotion", "MocapSkeleton", "parse_amc", "load_amc", "cmu_trial_files"]
 
 #: The largest plausible rotation (degrees) and translation (ASF units) in an AMC file.
 MAX_DEGREES = 1e4
@@ -273,3 +273,23 @@ def load_amc(
         name=name if name is not None else Path(amc_path).stem,
         skeleton=MocapSkeleton(asf=sk, motion=motion),
     )
+
+
+def cmu_trial_files(folder: PathLike, trial: str) -> tuple[Path, Path]:
+    """The skeleton and motion files of the CMU trial ``trial`` (``"SS_TT"``) in ``folder``.
+
+    The CMU database names a subject's skeleton ``SS.asf`` and its trials ``SS_TT.amc``.
+
+    Args:
+        folder: the folder holding the files.
+        trial: the trial, e.g. ``"05_02"``.
+
+    Returns:
+        ``(asf, amc)`` paths (not checked for existence).
+
+    Example:
+        >>> [p.name for p in cmu_trial_files("cmu", "05_02")]
+        ['05.asf', '05_02.amc']
+    """
+    d = Path(folder)
+    return d / f"{trial.split('_')[0]}.asf", d / f"{trial}.amc"

@@ -110,6 +110,7 @@ def mocap_study(
     """
     from torchballet import load_amc
     from torchballet.data import body_from_asf
+    from torchballet.data.amc import cmu_trial_files
     from torchballet.learn import fit_clips
     from torchballet.likelihood.angles import AngleLikelihood
 
@@ -130,9 +131,9 @@ def mocap_study(
         primitives[f"{fps:g}"] = model.n_primitives
         g = torch.Generator().manual_seed(seed)
         for tid in trials:
-            asf = cmu / f"{tid.split('_')[0]}.asf"
+            asf, amc = cmu_trial_files(cmu, tid)
             body = body_from_asf(asf)
-            truth = load_amc(asf, cmu / f"{tid}.amc").resample(fps).angles[:max_frames]
+            truth = load_amc(asf, amc).resample(fps).angles[:max_frames]
             obs = truth + noise * torch.randn(truth.shape, generator=g)
             gone = torch.rand(truth.shape[0], generator=g) < missing
             obs[gone] = float("nan")

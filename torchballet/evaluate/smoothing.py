@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from torchballet.data.amc import cmu_trial_files
 from torchballet.errors import ConfigError
 from torchballet.evaluate.corruption import CONDITIONS, Condition, corrupt, gap_mask, hash_seed
 from torchballet.evaluate.gap_fill import (
@@ -176,7 +177,7 @@ def _track(
 def _body(cmu: Path, trial: str) -> Any:
     from torchballet.data import body_from_asf
 
-    return body_from_asf(cmu / f"{trial.split('_')[0]}.asf")
+    return body_from_asf(cmu_trial_files(cmu, trial)[0])
 
 
 def smoothing_study(
@@ -399,8 +400,7 @@ def tune_smoother(
     cmu = Path(cmu_dir)
     data = []
     for trial in trials:
-        asf = cmu / f"{trial.split('_')[0]}.asf"
-        truth = load_amc(asf, cmu / f"{trial}.amc").resample(fps).angles[:max_frames]
+        truth = load_amc(*cmu_trial_files(cmu, trial)).resample(fps).angles[:max_frames]
         body = _body(cmu, trial)
         for ci, cond in enumerate(conditions):
             for rep in range(repeats):
