@@ -106,8 +106,8 @@ def main() -> None:
             rss, wall, code, err = peak_rss(cmd, env)
             if code != 0:
                 raise SystemExit(f"torchballet track on {n} frames failed ({code}): {err}")
-            if not (d / f"out_{n}" / "overlay.mp4").is_file():
-                raise SystemExit(f"torchballet track on {n} frames wrote no overlay.mp4")
+            if not any((d / f"out_{n}").glob("overlay.*")):
+                raise SystemExit(f"torchballet track on {n} frames wrote no overlay video")
             results[f"track_{n}"] = {
                 "frames": n, "peak_rss_mib": round(rss, 1), "wall_s": round(wall, 2),
             }  # fmt: skip

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import json
 from dataclasses import dataclass, field
 from html.parser import HTMLParser
 from pathlib import Path
@@ -65,8 +66,9 @@ def _decode_image(data: bytes, what: str) -> tuple[int, int]:
 def check_page(page: Path, n_frames: int) -> Page:
     """Parse ``page``; every local file it references exists and opens.
 
-    Images must decode (OpenCV), videos must open and hold ``n_frames`` frames,
-    ``data:`` URIs must decode; nothing may come from the network or an absolute path.
+    Images must decode (OpenCV), videos must open and hold ``n_frames`` frames, JSON
+    and ``.npz`` files must load, ``data:`` URIs must decode; nothing may come from the
+    network or an absolute path.
     """
     parser = Links()
     parser.feed(page.read_text(encoding="utf-8"))
@@ -90,6 +92,11 @@ def check_page(page: Path, n_frames: int) -> Page:
         found.files.add(link)
         if f.suffix == ".png":
             found.images[link] = _decode_image(f.read_bytes(), link)
+        elif f.suffix == ".json":
+            json.loads(f.read_text(encoding="utf-8"))
+        elif f.suffix == ".npz":
+            with np.load(f) as z:
+                assert z.files, f"{link} holds no arrays"
         elif f.suffix in VIDEO_SUFFIXES:
             n = count_frames(f)
             assert n == n_frames, f"{link} has {n} frames, expected {n_frames}"

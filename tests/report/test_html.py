@@ -154,7 +154,7 @@ def test_bad_arguments(tracked, tmp_path: Path) -> None:
         write_html_report(tmp_path / "r", frames, res, model, BODY, cam, fps=0.0)
     with pytest.raises(ConfigError, match="names"):
         write_html_report(tmp_path / "r", frames, res, model, BODY, cam, names=["one"])
-    with pytest.raises(ConfigError, match="extra figure"):
+    with pytest.raises(ConfigError, match="missing.png"):
         write_html_report(tmp_path / "r", frames, res, model, BODY, cam,
                           extra_figures=[("missing.png", "x", "y")])
 

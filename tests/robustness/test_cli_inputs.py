@@ -167,7 +167,8 @@ def test_track_accepts_video_kinds(cli: Cli, inputs: Inputs, make: Maker, frames
     doc = json.loads((inputs.root / "out" / "track.json").read_text())
     assert doc["frames"] == frames and len(doc["angles"]) == frames
     assert np.isfinite(np.asarray(doc["angles"])).all()
-    cap = cv2.VideoCapture(str(inputs.root / "out" / "overlay.mp4"))
+    (video,) = (inputs.root / "out").glob("overlay.*")  # .webm where OpenCV writes VP8
+    cap = cv2.VideoCapture(str(video))
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == frames
     cap.release()
 

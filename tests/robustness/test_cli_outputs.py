@@ -167,15 +167,15 @@ FAULTS: list[tuple[str, str, Callable[[], BaseException], int, str]] = [
     ("npz_disk_full", "numpy.savez_compressed", _disk_full, 2, "no space"),
     (
         "overlay",
-        "torchballet.commands._video.VideoSink.write",
+        "torchballet.report.video._VideoFile.write",
         KeyboardInterrupt,
         130,
         "interrupted",
     ),
-    ("overlay_disk_full", "torchballet.commands._video.VideoSink.write", _disk_full, 2, "no space"),
+    ("overlay_disk_full", "torchballet.report.video._VideoFile.write", _disk_full, 2, "no space"),
     (
         "plot",
-        "torchballet.commands.track._plot_primitive_probs",
+        "torchballet.report.html.plot_primitive_probs",
         KeyboardInterrupt,
         130,
         "interrupted",

@@ -1,13 +1,18 @@
-"""The task a Dask worker runs for one video of :func:`torchballet.commands.many.track_many`.
+"""One video tracked and written as ``torchballet track`` writes it, and the Dask task.
 
-:func:`run_job` tracks one video exactly as ``torchballet track`` does and writes the
-same files into a temporary folder published as a unit, then the completion marker;
-every error becomes a ``failed`` result instead of an exception, so one bad video
-never stops the others and the worker is never retried on a user mistake.
+:func:`track_video` is the one implementation of "track a video and write its output
+folder" that ``torchballet track`` and each task of ``track-many`` call, with the
+options both commands share (:func:`add_track_options`, :class:`TrackOptions`): the
+same options give the same files. :func:`run_job` is the task a Dask worker runs for
+one video of :func:`torchballet.commands.many.track_many`: it writes the folder into
+a temporary name published as a unit, then the completion marker; every error
+becomes a ``failed`` result instead of an exception, so one bad video never stops
+the others and the worker is never retried on a user mistake.
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import math
@@ -26,15 +31,47 @@ from torchballet._threads import default_threads, torch_threads
 from torchballet.errors import ConfigError, TorchballetError
 
 if TYPE_CHECKING:
+    from torchballet.body.camera import Camera
+    from torchballet.body.kinematics import ArmBody
+    from torchballet.commands._video import VideoSource
     from torchballet.learn.model import MotionModel
+    from torchballet.track.result import TrackResult
 
-__all__ = ["TrackOptions", "Job", "run_job", "write_json_atomic", "one_line", "MAX_PARTICLES"]
+__all__ = [
+    "TrackOptions",
+    "Job",
+    "run_job",
+    "track_video",
+    "add_track_options",
+    "options_from_args",
+    "write_json_atomic",
+    "one_line",
+    "MAX_PARTICLES",
+    "OUTPUT_FILES",
+]
 
 #: Seconds between two frame-progress reports of one video.
 REPORT_EVERY_S = 0.5
 #: Most particles per video (as ``torchballet track --particles``).
 MAX_PARTICLES = 1_000_000
 _DYNAMICS = ("mixture", "constant_velocity")
+
+#: Every file ``track`` (and each video of ``track-many``) may write into its folder:
+#: the data, then :data:`torchballet.report.html.REPORT_FILES` (written out here so
+#: that building the parser imports no plotting; a test keeps the two equal).
+OUTPUT_FILES = (
+    "track.npz",
+    "track.json",
+    "report.html",
+    "overlay.webm",
+    "overlay.mp4",
+    "overlay.avi",
+    "overlay_frames.png",
+    "primitive_probs.png",
+    "confidence.png",
+    "segments.png",
+    "primitives.png",
+)
 
 
 @dataclass(frozen=True)
@@ -48,7 +85,8 @@ class TrackOptions:
         distortion: use the distortion factor (``not --no-distortion``).
         seed: the tracker's seed (``--seed``), the same for every video (each video
             has its own tracker, so its result does not depend on the others).
-        fps: frame rate of ``overlay.mp4`` (``--fps``); ``None`` keeps the video's.
+        fps: frame rate of the overlay video (``--fps``); ``None`` keeps the video's.
+        report: write ``report.html`` and its figures (``not --no-report``).
     """
 
     n_particles: int = 512
@@ -57,6 +95,7 @@ class TrackOptions:
     distortion: bool = True
     seed: int = 0
     fps: float | None = None
+    report: bool = True
 
     def __post_init__(self) -> None:
         p = self.n_particles
@@ -73,6 +112,58 @@ class TrackOptions:
             raise ConfigError(f"seed must be an int in [0, 2**63), got {s!r}")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise ConfigError(f"fps must be a positive number, got {self.fps}")
+        if not isinstance(self.report, bool):
+            raise ConfigError(f"report must be True or False, got {self.report!r}")
+
+
+def add_track_options(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
+    """Add the options of :class:`TrackOptions` to ``track`` or (``many``) ``track-many``."""
+    from torchballet.commands import _io
+
+    each = "each video's " if many else ""
+    parser.add_argument(
+        "--particles",
+        type=_io.int_at_least(1, MAX_PARTICLES),
+        default=512,
+        help="particles (default 512)",
+    )
+    parser.add_argument(
+        "--dynamics",
+        choices=_DYNAMICS,
+        default="mixture",
+        help="particle dynamics (default mixture: the learned primitives)",
+    )
+    parser.add_argument(
+        "--yaw", type=_io.finite_float, default=0.0, help="camera yaw in degrees (0 = frontal)"
+    )
+    parser.add_argument("--no-distortion", action="store_true", help="drop the distortion factor")
+    parser.add_argument(
+        "--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)"
+    )
+    parser.add_argument(
+        "--fps",
+        type=_io.positive_float,
+        default=None,
+        help=f"frame rate of {each}overlay video (default: the video's)",
+    )
+    parser.add_argument(
+        "--no-report",
+        action="store_true",
+        help=f"do not write {each}report.html and its figures",
+    )
+
+
+def options_from_args(args: argparse.Namespace) -> TrackOptions:
+    """The :class:`TrackOptions` of parsed :func:`add_track_options` arguments."""
+    return TrackOptions(
+        n_particles=args.particles,
+        dynamics=args.dynamics,
+        yaw_degrees=args.yaw,
+        distortion=not args.no_distortion,
+        seed=args.seed,
+        fps=args.fps,
+        report=not args.no_report,
+    )
 
 
 @dataclass(frozen=True)
@@ -156,18 +247,99 @@ def write_json_atomic(path: Path, content: dict[str, Any]) -> None:
         raise
 
 
-def _track_one(job: Job, model: MotionModel) -> int:
-    """Track one video and write what ``torchballet track`` writes; returns its frames.
+def track_video(
+    folder: Path,
+    video: VideoSource,
+    model: MotionModel,
+    init: torch.Tensor,
+    camera: Camera,
+    body: ArmBody,
+    options: TrackOptions,
+    *,
+    source: str,
+    init_info: dict[str, Any],
+    tracked_frames: Iterable[torch.Tensor] | None = None,
+    progress: bool | None = False,
+) -> tuple[TrackResult, list[str]]:
+    """Track one video and write what ``torchballet track`` writes into ``folder``.
 
-    The same steps as ``torchballet.commands.track``; to be replaced by its reusable
-    per-video function once it has one.
+    Writes ``track.npz`` and ``track.json``
+    (:meth:`~torchballet.track.result.TrackResult.save`, with the options as keys),
+    then, reading the video again, either the HTML report
+    (:func:`~torchballet.report.html.write_html_report`: the overlay video, the
+    figures and ``report.html``) or, with ``options.report`` false, only the overlay
+    video and ``primitive_probs.png``.
+
+    Args:
+        folder: the (staged, empty) output folder.
+        video: the video, read once to track and once to draw.
+        model: the motion model.
+        init: the first frame's angles, radians, :math:`(A, J)`.
+        camera: the video's camera.
+        body: the body model.
+        options: how to track.
+        source: the video as the user named it (``track.json``'s ``"video"``).
+        init_info: how the first pose was found (``track.json``'s ``"init"``).
+        tracked_frames: the frames to track (default ``video``; ``track-many`` wraps
+            it to report progress).
+        progress: the tracker's progress bar (``None``: when a terminal shows it).
+
+    Returns:
+        the result and the names of the files written.
     """
+    from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
+    from torchballet.report.html import write_html_report
+    from torchballet.report.track_figures import display_names, frame_labels, plot_primitive_probs
+    from torchballet.report.video import write_overlay_video
+    from torchballet.track.tracker import Tracker
+
+    o = options
+    lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=o.distortion))
+    tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed)
+    names = display_names(model, body)
+    res = tracker.track(video if tracked_frames is None else tracked_frames, init,
+                        progress=progress)
+    metadata = {
+        "video": source,
+        "dynamics": o.dynamics,
+        "particles": o.n_particles,
+        "yaw_degrees": o.yaw_degrees,
+        "init": init_info,
+        "distortion": o.distortion,
+        "seed": o.seed,
+    }
+    res.save(folder, primitive_names=names, fps=video.fps, metadata=metadata)
+    fps = o.fps or video.fps
+    where = str(video.path)
+    if o.report:
+        how = "given (--init)" if init_info.get("method") == "file" else (
+            f"found automatically, score {init_info.get('score', float('nan')):.2f}"
+            + (" (low: check it)" if init_info.get("low_score") else ""))
+        write_html_report(
+            folder, video, res, model, body, camera, fps=fps, names=names,
+            n_particles=o.n_particles, source=where, title=f"torchballet track: {source}",
+            data_files=[("track.npz", "the per-frame arrays (angles, keypoints, primitive "
+                                      "probabilities, confidence, ESS)"),
+                        ("track.json", "the same as JSON with the segments and the options; "
+                                       "the README's \"Output files\" says what each key holds")],
+            details={"video": source, "dynamics": o.dynamics, "first pose": how,
+                     "distortion factor": "on" if o.distortion else "off", "seed": o.seed})
+    else:
+        conf = None if res.confidence is None else res.confidence[0]
+        write_overlay_video(folder, video, res.angles[0], body, camera, fps=fps,
+                            labels=frame_labels(res, names), confidence=conf, source=where)
+        if res.primitive_probs is not None:
+            free = None if res.free_probs is None else res.free_probs[0]
+            plot_primitive_probs(folder / "primitive_probs.png", res.primitive_probs[0], names,
+                                 free_probs=free, fps=fps)
+    return res, sorted(p.name for p in folder.iterdir())
+
+
+def _track_one(job: Job, model: MotionModel) -> int:
+    """Track one video of ``track-many`` as ``torchballet track`` does; returns its frames."""
     from torchballet.body import ArmBody, Camera
     from torchballet.commands import _io
     from torchballet.commands._video import open_video
-    from torchballet.commands.track import OUTPUT_FILES, _plot_primitive_probs, _write_overlay
-    from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
-    from torchballet.track.tracker import Tracker
 
     o = job.options
     video_path = _io.input_path(job.video, "VIDEO")
@@ -177,26 +349,12 @@ def _track_one(job: Job, model: MotionModel) -> int:
     init = torch.tensor(job.init, dtype=torch.float32)
     body = ArmBody()
     camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(o.yaw_degrees))
-    lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=o.distortion))
-    tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed)
-    names = [p.name for p in model.primitives]
     report = _reporter(job, len(video) if isinstance(video, Sized) else None)
     with plan.staged() as staged:
-        d = staged[out]
-        res = tracker.track(_Reporting(video, report), init, progress=False)
-        metadata = {
-            "video": job.video,
-            "dynamics": o.dynamics,
-            "particles": o.n_particles,
-            "yaw_degrees": o.yaw_degrees,
-            "init": {"method": "file"},  # track_many always has the pose (as track --init)
-            "distortion": o.distortion,
-            "seed": o.seed,
-        }
-        res.save(d, primitive_names=names, fps=video.fps, metadata=metadata)
-        _write_overlay(d / "overlay.mp4", video, res.angles[0], body, camera, o.fps or video.fps)
-        if res.primitive_probs is not None:
-            _plot_primitive_probs(d / "primitive_probs.png", res.primitive_probs[0], names)
+        # track_many always has the pose (as track --init)
+        res, _ = track_video(staged[out], video, model, init, camera, body, o, source=job.video,
+                             init_info={"method": "file"},
+                             tracked_frames=_Reporting(video, report))
     return res.n_frames
 
 

@@ -1,13 +1,16 @@
-"""``torchballet track VIDEO --model model.pt --init ANGLES.json``: track both arms in a video.
+"""``torchballet track VIDEO --model model.pt [--init ANGLES.json]``: track both arms in a video.
 
-Writes into ``--out`` (a folder written as a unit: it appears complete or not at all):
-``track.npz`` and ``track.json`` (posterior-mean angles, keypoints, primitive
-probabilities, segments, ESS, degenerate frames), ``overlay.mp4`` (the projected model
-on the frames beside a top-view stick figure, when the overlay renderer is available)
-and ``primitive_probs.png`` (the paper's Fig. 6). The video is read frame by frame,
-twice (to track, then to draw the overlay), so memory does not grow with its length.
+Writes into ``--out`` (a folder written as a unit: it appears complete or not at all)
+the files the README's "Output files" lists: ``track.npz`` and ``track.json``
+(posterior-mean angles, keypoints, primitive probabilities, confidence, segments,
+ESS, degenerate frames), the overlay video (``overlay.webm``: the model on the frames
+beside a top view, with each arm's primitive and confidence), ``primitive_probs.png``
+(the paper's Fig. 6) and, unless ``--no-report``, ``report.html`` with its other
+figures (:func:`torchballet.report.html.write_html_report`). The video is read frame
+by frame, twice (to track, then to draw), so memory does not grow with its length.
 An existing ``--out`` is replaced only with ``--overwrite``, and only when it holds
-nothing but these files.
+nothing but these files. ``track-many`` writes the same per video through the same
+function, :func:`torchballet.commands._track_job.track_video`.
 """
 
 from __future__ import annotations
@@ -23,20 +26,21 @@ import numpy as np
 import torch
 
 from torchballet.commands import _io
+from torchballet.commands._track_job import (
+    MAX_PARTICLES,
+    OUTPUT_FILES,
+    add_track_options,
+    options_from_args,
+    track_video,
+)
 from torchballet.errors import ParseError
 
 __all__ = ["register", "run", "load_init_angles", "OUTPUT_FILES", "MAX_PARTICLES"]
 
-#: The files ``track`` writes into ``--out``.
-OUTPUT_FILES = ("track.npz", "track.json", "overlay.mp4", "primitive_probs.png")
-#: Most particles accepted by ``--particles``.
-MAX_PARTICLES = 1_000_000
 #: Largest ``--init`` file read (a pose is a few hundred bytes).
 MAX_INIT_BYTES = 1 << 20
 #: Largest magnitude of an initial angle, radians; beyond it the file is probably in degrees.
 MAX_INIT_RADIANS = 2 * math.pi
-#: Frames drawn and written at a time for the overlay.
-OVERLAY_CHUNK = 16
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -62,24 +66,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "automatically (no --init) or framed to the image (--init)",
     )
     p.add_argument("--out", default="track-out", help="output folder (default ./track-out)")
-    p.add_argument(
-        "--particles",
-        type=_io.int_at_least(1, MAX_PARTICLES),
-        default=512,
-        help="particles (default 512)",
-    )
-    p.add_argument(
-        "--dynamics",
-        choices=("mixture", "constant_velocity"),
-        default="mixture",
-        help="particle dynamics (default mixture: the learned primitives)",
-    )
-    p.add_argument(
-        "--yaw", type=_io.finite_float, default=0.0, help="camera yaw in degrees (0 = frontal)"
-    )
-    p.add_argument("--no-distortion", action="store_true", help="drop the distortion factor")
-    p.add_argument("--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)")
-    p.add_argument("--fps", type=_io.positive_float, default=None, help="frame rate of overlay.mp4")
+    add_track_options(p)
     p.add_argument("--overwrite", action="store_true", help="replace a previous run's --out")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
@@ -170,78 +157,6 @@ def load_init_angles(path: str | Path) -> torch.Tensor:
     return torch.as_tensor(arr, dtype=torch.float32)
 
 
-def _plot_primitive_probs(path: Path, probs: torch.Tensor, names: list[str]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    k = probs.shape[-1]
-    fig, axes = plt.subplots(2, 1, figsize=(10, 1.5 + 0.25 * k * 2), sharex=True)
-    try:
-        for arm, ax in enumerate(axes):
-            ax.imshow(
-                probs[:, arm].T.numpy(),
-                aspect="auto",
-                origin="lower",
-                cmap="viridis",
-                vmin=0.0,
-                vmax=1.0,
-                interpolation="nearest",
-            )
-            ax.set_yticks(range(k))
-            ax.set_yticklabels(names, fontsize=6)
-            ax.set_ylabel(("right", "left")[arm] + " arm")
-        axes[0].set_title("share of particles per primitive (Fig. 6)")
-        axes[-1].set_xlabel("frame")
-        fig.tight_layout()
-        fig.savefig(path, dpi=100, format="png")
-    finally:
-        plt.close(fig)
-
-
-def _write_overlay(
-    path: Path, video: Any, angles: torch.Tensor, body: Any, camera: Any, fps: float
-) -> bool:
-    """Overlay video beside a top view, chunk by chunk; ``False`` without the renderer.
-
-    Args:
-        path: the mp4 to write.
-        video: a :class:`~torchballet.commands._video.VideoSource` (read again here).
-        angles: the tracked angles :math:`(T, A, J)`.
-        body: the body model.
-        camera: the camera.
-        fps: frame rate of the file.
-    """
-    try:
-        from torchballet.render.overlay import draw_overlay, top_view
-    except ImportError:
-        return False
-    from torchballet.commands._video import VideoSink
-
-    h, w = video.height, video.width
-    t0 = 0
-    with VideoSink(path, fps, h, w + h) as sink:
-        for frames in video.chunks(OVERLAY_CHUNK):
-            a = angles[t0 : t0 + frames.shape[0]]
-            if a.shape[0] != frames.shape[0]:
-                raise ParseError(
-                    f"the video gave more frames on the second reading ({t0 + frames.shape[0]}"
-                    f"+) than when tracked ({angles.shape[0]})",
-                    path=str(video.path),
-                )
-            over = draw_overlay(frames, a, body, camera)  # (N, 3, H, W)
-            top = top_view(a, body, size=(h, h), camera_yaw=camera.yaw)
-            sink.write(torch.cat([over, top], dim=-1))
-            t0 += frames.shape[0]
-    if t0 != angles.shape[0]:
-        raise ParseError(
-            f"the video gave {t0} frames on the second reading but {angles.shape[0]} when tracked",
-            path=str(video.path),
-        )
-    return True
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``torchballet track`` with parsed arguments; returns the exit code.
 
@@ -255,8 +170,6 @@ def _run(args: argparse.Namespace) -> int:
     from torchballet.body import ArmBody, Camera
     from torchballet.commands._video import open_video
     from torchballet.learn.model import MotionModel
-    from torchballet.likelihood.image import ImageLikelihood, ImageLikelihoodConfig
-    from torchballet.track import Tracker
 
     # 1. Check every path and the output target before any work.
     video_path = _io.input_path(args.video, "VIDEO")
@@ -293,32 +206,13 @@ def _run(args: argparse.Namespace) -> int:
             )
     if camera is None:
         camera = Camera.fit_to_image(body, video.height, video.width, yaw=math.radians(args.yaw))
-    lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=not args.no_distortion))
-    tracker = Tracker(
-        model, lik, n_particles=args.particles, dynamics=args.dynamics, seed=args.seed
-    )
-    names = [p.name for p in model.primitives]
+    options = options_from_args(args)
     # 3. Track and write, all into a temporary folder that becomes --out when complete.
     with plan.staged() as staged:
-        d = staged[out]
-        res = tracker.track(video, init, progress=False if args.no_progress else None)
-        t = res.n_frames
-        metadata = {
-            "video": str(args.video),
-            "dynamics": args.dynamics,
-            "particles": args.particles,
-            "yaw_degrees": args.yaw,
-            "init": init_info,
-            "distortion": not args.no_distortion,
-            "seed": args.seed,
-        }
-        res.save(d, primitive_names=names, fps=video.fps, metadata=metadata)
-        written = ["track.npz", "track.json"]
-        fps = args.fps or video.fps
-        if _write_overlay(d / "overlay.mp4", video, res.angles[0], body, camera, fps):
-            written.append("overlay.mp4")
-        if res.primitive_probs is not None:
-            _plot_primitive_probs(d / "primitive_probs.png", res.primitive_probs[0], names)
-            written.append("primitive_probs.png")
-    print(f"tracked {t} frames; wrote {', '.join(str(out / f) for f in written)}")
+        res, written = track_video(
+            staged[out], video, model, init, camera, body, options, source=str(args.video),
+            init_info=init_info, progress=False if args.no_progress else None)
+    print(f"tracked {res.n_frames} frames; wrote {', '.join(str(out / f) for f in written)}")
+    if options.report:
+        print(f"report: {out / 'report.html'}")
     return 0

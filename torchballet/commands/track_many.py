@@ -1,6 +1,7 @@
 """``torchballet track-many VIDEO... --model m.pt --out DIR``: track many videos on Dask.
 
-Each video is tracked as ``torchballet track`` would track it and gets the same files,
+Each video is tracked as ``torchballet track`` would track it and gets the same files
+(:func:`torchballet.commands._track_job.track_video`: data, overlay video, report),
 in ``DIR/<name>/`` (:func:`torchballet.commands.many.output_names`), on a local cluster
 of ``--workers`` processes or on the Dask cluster at ``--scheduler``. Rerunning the
 same command skips the finished videos. A video that fails is named on stderr and does
@@ -20,7 +21,7 @@ __all__ = ["register", "run"]
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``track-many`` subcommand to ``subparsers`` (sets ``func`` to :func:`run`)."""
-    from torchballet.commands._track_job import MAX_PARTICLES
+    from torchballet.commands._track_job import add_track_options
 
     p = subparsers.add_parser(
         "track-many",
@@ -57,26 +58,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         default=None,
         help="torch threads per video (default: each worker's share of the cores)",
     )
-    p.add_argument(
-        "--particles",
-        type=_io.int_at_least(1, MAX_PARTICLES),
-        default=512,
-        help="particles (default 512)",
-    )
-    p.add_argument(
-        "--dynamics",
-        choices=("mixture", "constant_velocity"),
-        default="mixture",
-        help="particle dynamics (default mixture: the learned primitives)",
-    )
-    p.add_argument(
-        "--yaw", type=_io.finite_float, default=0.0, help="camera yaw in degrees (0 = frontal)"
-    )
-    p.add_argument("--no-distortion", action="store_true", help="drop the distortion factor")
-    p.add_argument("--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)")
-    p.add_argument(
-        "--fps", type=_io.positive_float, default=None, help="frame rate of each overlay.mp4"
-    )
+    add_track_options(p, many=True)
     p.add_argument("--overwrite", action="store_true", help="track finished videos again")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     p.set_defaults(func=run)
@@ -93,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from torchballet.commands.many import SUMMARY_FILE, TrackOptions, track_many
+    from torchballet.commands._track_job import options_from_args
+    from torchballet.commands.many import SUMMARY_FILE, track_many
 
     if args.scheduler is not None and args.workers is not None:
         print(
@@ -101,14 +84,7 @@ def _run(args: argparse.Namespace) -> int:
             "has its own workers)",
             file=sys.stderr,
         )
-    options = TrackOptions(
-        n_particles=args.particles,
-        dynamics=args.dynamics,
-        yaw_degrees=args.yaw,
-        distortion=not args.no_distortion,
-        seed=args.seed,
-        fps=args.fps,
-    )
+    options = options_from_args(args)
     model = _io.input_file(args.model, "--model")
     init = None if args.init is None else _io.input_file(args.init, "--init")
     outcomes = track_many(

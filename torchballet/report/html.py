@@ -84,6 +84,7 @@ def write_html_report(
     notes: Sequence[str] = (),
     details: Mapping[str, Any] | None = None,
     extra_figures: Sequence[tuple[str, str, str]] = (),
+    data_files: Sequence[tuple[str, str]] = (),
     video_format: VideoFormat | None | str = "auto",
     source: str = "the video",
 ) -> Path:
@@ -110,6 +111,8 @@ def write_html_report(
         details: more rows of the summary table (keys and values shown as text).
         extra_figures: more ``(file, heading, caption)`` sections; each file must be in
             ``out`` already.
+        data_files: ``(file, what it holds)`` of data beside the page (in ``out``
+            already), linked from it.
         video_format: ``"auto"`` (:func:`browser_video_format`), a
             :class:`~torchballet.report.video.VideoFormat`, or ``None`` (key frames only).
         source: the frames' name in error messages.
@@ -128,9 +131,9 @@ def write_html_report(
     if len(label) != model.n_primitives:
         raise ConfigError(f"{len(label)} names for K={model.n_primitives} primitives")
     folder = Path(out)
-    for src, _, _ in extra_figures:
+    for src in [f for f, _, _ in extra_figures] + [f for f, _ in data_files]:
         if not (folder / src).is_file():
-            raise ConfigError(f"extra figure {src} is not in {folder}")
+            raise ConfigError(f"{src} (an extra figure or data file) is not in {folder}")
     folder.mkdir(parents=True, exist_ok=True)
     for name in REPORT_FILES:  # an earlier report's files (another codec, other dynamics)
         if (folder / name).is_file():
@@ -187,7 +190,8 @@ def write_html_report(
         summary["frames with an arm's confidence < 0.5"] = int((conf.amin(-1) < 0.5).sum())
     summary["frames where no particle fitted"] = int(result.degenerate[video].sum())
     summary.update(details or {})
-    doc = _page(title, notes, overlay, summary, figures, label, result.primitive_probs is None)
+    doc = _page(title, notes, overlay, summary, figures, label, result.primitive_probs is None,
+                data_files)
     (folder / "report.html").write_text(doc, encoding="utf-8")
     return folder / "report.html"
 
@@ -219,7 +223,8 @@ def _video_section(overlay: OverlayVideo) -> str:
 
 
 def _page(title: str, notes: Sequence[str], overlay: OverlayVideo, summary: Mapping[str, Any],
-          figures: list[tuple[str, str, str]], names: Sequence[str], no_primitives: bool) -> str:
+          figures: list[tuple[str, str, str]], names: Sequence[str], no_primitives: bool,
+          data_files: Sequence[tuple[str, str]]) -> str:
     import torchballet
 
     e = html.escape
@@ -232,6 +237,8 @@ def _page(title: str, notes: Sequence[str], overlay: OverlayVideo, summary: Mapp
     cv = ("<p class='warn'>Tracked with constant-velocity dynamics: no primitives, so no "
           "primitive probabilities or segmentation.</p>" if no_primitives else "")
     prims = "".join(f"<li value=\"{k}\">{e(n)}</li>" for k, n in enumerate(names))
+    data = "".join(f"<li><a href=\"{e(f)}\">{e(f)}</a>: {e(what)}</li>" for f, what in data_files)
+    data = f"<section><h2>Data</h2><ul>{data}</ul></section>" if data else ""
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -265,6 +272,7 @@ ol {{ columns: 2; font-size: 90%; }}
 <h2>Primitive names</h2>
 <ol start="0">{prims}</ol>
 </section>
+{data}
 <p><small>Written by torchballet {e(torchballet.__version__)}.</small></p>
 </body>
 </html>

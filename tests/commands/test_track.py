@@ -59,24 +59,44 @@ def test_cli_never_reads_the_whole_video(
     assert res.code == 0, res.err
 
 
+def overlay_of(out: Path) -> Path:
+    """The overlay video ``track`` wrote into ``out`` (its suffix depends on OpenCV)."""
+    videos = [p for p in out.iterdir() if p.name.startswith("overlay.")]
+    assert len(videos) == 1, videos
+    return videos[0]
+
+
 @pytest.mark.parametrize("fps", [None, "12.5"])
 def test_overlay_has_every_frame_side_by_side(cli: Cli, inputs: Inputs, fps: str | None) -> None:
+    from torchballet.report.video import browser_video_format, caption_height
+
     argv = inputs.track(*(["--fps", fps] if fps else []))
     argv[1] = str(inputs.mp4)
     assert cli(argv).code == 0
-    cap = cv2.VideoCapture(str(inputs.root / "out" / "overlay.mp4"))
-    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    video = overlay_of(inputs.root / "out")
+    fmt = browser_video_format()
+    assert fmt is not None and video.name == "overlay" + fmt.suffix
+    cap = cv2.VideoCapture(str(video))
     w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
     rate = cap.get(cv2.CAP_PROP_FPS)
+    n = 0
+    while cap.read()[0]:
+        n += 1
     cap.release()
-    assert n == 5 and (h, w) == (48, 64 + 48)  # frame beside a square top view
+    # the frame beside a square top view, under the caption strip
+    assert n == 5 and (h, w) == (caption_height(64 + 48) + 48, 64 + 48)
     assert rate == pytest.approx(float(fps) if fps else 25.0)
 
 
 def test_track_output_is_complete_unit(cli: Cli, inputs: Inputs) -> None:
+    from torchballet.commands.track import OUTPUT_FILES
+
     assert cli(inputs.track()).code == 0
     out: Path = inputs.root / "out"
-    assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["track.npz", "track.json", "overlay.mp4", "primitive_probs.png"]
+    written = sorted(p.name for p in out.iterdir())
+    assert written == sorted(
+        ["track.npz", "track.json", overlay_of(out).name, "primitive_probs.png", "report.html",
+         "confidence.png", "segments.png", "primitives.png"]
     )
+    assert set(written) <= set(OUTPUT_FILES)
     assert [p.name for p in inputs.root.iterdir() if p.name.startswith(".")] == []

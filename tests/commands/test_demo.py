@@ -1,7 +1,8 @@
-"""End-to-end: the demo pipeline on a tiny configuration (learn, render, track, report)."""
+"""End-to-end: the demo pipeline on a tiny configuration (learn, render, track, reports)."""
 
 import json
 
+from tests.report.page_check import check_page
 from torchballet.report.demo import DemoConfig, run_demo
 
 
@@ -21,5 +22,13 @@ def test_demo_end_to_end_tiny(tmp_path):
     for name in ("poses.png", "vocabulary.png", "overlay_frontal.png", "errors.png"):
         assert (out / name).stat().st_size > 0
         assert name in report
+    assert "report.html" in report
+    # The HTML report: the frontal mixture run with its video, every file opens.
+    page = check_page(out / "report.html", cfg.n_frames)
+    assert len(page.videos) == 1 and "video" in page.tags
+    for name in ("primitive_probs.png", "confidence.png", "segments.png", "primitives.png",
+                 "errors.png"):
+        assert name in page.files
+    assert "true" in page.text  # the true segments are known and shown
     # A second run into the same (demo-made) folder is allowed.
     assert run_demo(out=out, seed=0, config=cfg) == 0
