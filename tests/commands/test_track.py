@@ -11,17 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.robustness.conftest import Cli, Inputs, make_cli, make_inputs, tiny_model
-
-
-@pytest.fixture
-def inputs(tmp_path: Path) -> Inputs:
-    return make_inputs(tmp_path)
-
-
-@pytest.fixture
-def cli(capsys: pytest.CaptureFixture[str]) -> Cli:
-    return make_cli(capsys)
+from tests.robustness.conftest import Cli, Inputs, tiny_model
 
 
 def test_cli_result_equals_api_result(cli: Cli, inputs: Inputs) -> None:

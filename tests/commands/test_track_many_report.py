@@ -8,24 +8,15 @@ from tests.commands.test_many import OPTS, T, make_inputs
 from tests.report.page_check import check_page
 from torchballet.cli import main
 
-distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed")
-
-
-@pytest.fixture(scope="module")
-def address():
-    cluster = distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"
-    )
-    with cluster:
-        yield cluster.scheduler_address
+pytest.importorskip("distributed", reason="dask[distributed] is not installed")
 
 
 @pytest.mark.parametrize("report", [True, False], ids=["report", "no_report"])
-def test_track_many_report_option(tmp_path, address, report):
+def test_track_many_report_option(tmp_path, scheduler_address, report):
     videos, model, _ = make_inputs(tmp_path / "in", n_videos=1)
     out = tmp_path / "out"
     argv = ["track-many", str(videos[0]), "--model", str(model), "--out", str(out),
-            "--scheduler", address, "--particles", str(OPTS.n_particles), "--no-progress",
+            "--scheduler", scheduler_address, "--particles", str(OPTS.n_particles), "--no-progress",
             *([] if report else ["--no-report"])]
     assert main(argv) == 0
     folder = out / videos[0].name

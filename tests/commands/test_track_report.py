@@ -4,28 +4,17 @@ what it did not write or was not asked to replace."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
 from tests.report.page_check import check_page
-from tests.robustness.conftest import Cli, Inputs, make_cli, make_inputs, snapshot
+from tests.robustness.conftest import Cli, Inputs, snapshot
 from torchballet.commands import _io, track, track_many
 from torchballet.commands._track_job import OUTPUT_FILES, TrackOptions, options_from_args
 from torchballet.report.html import REPORT_FILES
 
 N_FRAMES = 5  # make_inputs' clip
 REPORT_ONLY = ("report.html", "confidence.png", "segments.png", "primitives.png")
-
-
-@pytest.fixture
-def inputs(tmp_path: Path) -> Inputs:
-    return make_inputs(tmp_path)
-
-
-@pytest.fixture
-def cli(capsys: pytest.CaptureFixture[str]) -> Cli:
-    return make_cli(capsys)
 
 
 def test_track_writes_report_every_file_opens(cli: Cli, inputs: Inputs) -> None:
