@@ -211,6 +211,7 @@ def update_models(
     camera: Camera,
     config: ImageLikelihoodConfig,
     torso: TorsoBox,
+    index: torch.Tensor | None = None,
 ) -> tuple[BackgroundModel, AppearanceModel, torch.Tensor | None]:
     """The models after one tracked frame (see :meth:`ImageLikelihood.update`).
 
@@ -227,6 +228,7 @@ def update_models(
         camera: the camera of the video.
         config: the likelihood's configuration.
         torso: the video's torso box.
+        index: the colour bins of ``features`` (``colour_bin_index``) if already computed.
 
     Returns:
         the background, the arms' colour model and the reference blocks (the same
@@ -255,9 +257,11 @@ def update_models(
     conf = confidence.detach().to(torch.float32)
     background = update_background(
         bg, features, away, conf.amin(1), rate=c.bg_rate, std_floor=c.bg_std_floor,
+        index=index,
     )
     appearance = update_foreground(
         fg, features, inside, conf, rate=c.fg_rate, min_confidence=c.fg_min_confidence,
+        index=index,
     )
     if c.kl_update and c.uses_kl and reference is not None:
         ref = reference.expand(nb, *reference.shape[1:])

@@ -38,7 +38,7 @@ from torchballet.body.camera import Camera, project_points
 from torchballet.body.kinematics import ArmBody, forward_kinematics
 from torchballet.body.projection import torso_lines
 from torchballet.errors import ConfigError, ShapeError
-from torchballet.likelihood.texture import colour_histogram, histogram_density
+from torchballet.likelihood.texture import colour_histogram, histogram_log_density
 
 __all__ = [
     "BackgroundModel",
@@ -299,7 +299,14 @@ def reduce_frames(frames: torch.Tensor, stride: int) -> torch.Tensor:
     """
     if stride == 1:
         return frames
-    return F.avg_pool2d(frames, stride)
+    if stride != 2 or frames.requires_grad or not frames.is_floating_point():
+        return F.avg_pool2d(frames, stride)
+    # avg_pool2d's own sum, in its order ((a + b) + c) + d, times 1/4 (exact): the
+    # same values in a third of the time on one thread.
+    h, w = frames.shape[-2] // 2 * 2, frames.shape[-1] // 2 * 2
+    top, bottom = frames[..., 0:h:2, :w], frames[..., 1:h:2, :w]
+    out = torch.add(top[..., 0::2], top[..., 1::2])
+    return out.add_(bottom[..., 0::2]).add_(bottom[..., 1::2]).mul_(0.25)
 
 
 def noise_std(frames: torch.Tensor) -> torch.Tensor:
@@ -470,6 +477,7 @@ def update_background(
     *,
     rate: float,
     std_floor: float,
+    index: torch.Tensor | None = None,
 ) -> BackgroundModel:
     """One running-average step over the pixels far from the estimate's silhouette.
 
@@ -486,6 +494,7 @@ def update_background(
         confidence: trust in the estimate per video in ``[0, 1]``, :math:`(B,)`.
         rate: update rate per frame in ``[0, 1]``.
         std_floor: least standard deviation per channel.
+        index: the colour bins of ``features`` (``colour_bin_index``) if already computed.
 
     Returns:
         the updated :class:`BackgroundModel`.
@@ -510,7 +519,9 @@ def update_background(
     var = ((1.0 - w) * model.var + w * target_var).clamp_(min=std_floor**2)
     new_known = known + away * conf * (1.0 - known)
     # the global histogram from every other row and column: a quarter of the work
-    frame_hist = colour_histogram(feats[..., ::2, ::2], away[..., ::2, ::2], _bins_of(model))[:, 0]
+    sub = None if index is None else index[..., ::2, ::2]
+    frame_hist = colour_histogram(feats[..., ::2, ::2], away[..., ::2, ::2], _bins_of(model),
+                                  index=sub)[:, 0]
     h_rate = rate * conf.reshape(nb, 1) * (away.flatten(1).amax(1, keepdim=True))
     hist = (1.0 - h_rate) * model.histogram + h_rate * frame_hist
     seen = torch.maximum(model.seen, away * (conf > 0).to(away))
@@ -575,22 +586,22 @@ def background_log_density(
     nb, nc = features.shape[:2]
     check_shape(features, (model.batch_size, model.mean.shape[1], *model.mean.shape[2:]),
                 "features")
-    mean = model.mean
-    if gain is not None:
-        scale = torch.ones(nb, nc, 1, 1, dtype=mean.dtype, device=mean.device)
-        scale[:, -1, 0, 0] = gain
-        mean = mean * scale
-        var = model.var * scale.square().clamp(min=1.0)
-    else:
-        var = model.var
     feats = features.to(torch.float32)
-    log_gauss = -0.5 * (
-        ((feats - mean).square() / var).sum(1, keepdim=True)
-        + var.log().sum(1, keepdim=True)
-        + nc * _LOG_2PI
-    )
-    dens = histogram_density(model.histogram[:, None], feats, _bins_of(model), index)
-    log_global = torch.log((1.0 - uniform) * dens + uniform)
+    # Channel by channel, in place: the gain scales only the intensity (the last
+    # channel; the others' factor 1 changed nothing), and the Mahalanobis and log-variance
+    # sums run over the channels in the order of ``sum(1)``.
+    maha = logdet = torch.empty(0)
+    for ch in range(nc):
+        mean, var = model.mean[:, ch : ch + 1], model.var[:, ch : ch + 1]
+        if gain is not None and ch == nc - 1:
+            g = gain.to(mean.dtype).reshape(nb, 1, 1, 1)
+            mean, var = mean * g, var * g.square().clamp(min=1.0)
+        term = (feats[:, ch : ch + 1] - mean).square_().div_(var)
+        maha = term if ch == 0 else maha.add_(term)
+        logdet = var.log() if ch == 0 else logdet.add_(var.log())
+    log_gauss = maha.add_(logdet).add_(nc * _LOG_2PI).mul_(-0.5)
+    log_global = histogram_log_density(model.histogram[:, None], feats, _bins_of(model),
+                                       uniform=uniform, index=index)
     k = model.known * (1.0 - global_weight)
     return torch.logaddexp(
         torch.log(k.clamp(min=1e-6)) + log_gauss, torch.log((1.0 - k).clamp(min=1e-6)) + log_global

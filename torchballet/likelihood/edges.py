@@ -81,7 +81,10 @@ def check_edge_detector(name: str) -> None:
 def _grey_uint8(frames: torch.Tensor) -> np.ndarray:
     """ITU-R 601 grey levels (kornia's and OpenCV's weights) as uint8, ``(B, H, W)``."""
     rgb = frames.detach().to(torch.float32)
-    grey = rgb[:, 0] * 0.299 + rgb[:, 1] * 0.587 + rgb[:, 2] * 0.114
+    # r * 0.299 + g * 0.587 + b * 0.114, summed left to right in one buffer
+    grey = rgb[:, 0] * 0.299
+    grey += rgb[:, 1] * 0.587
+    grey += rgb[:, 2] * 0.114
     return grey.mul_(255.0).add_(0.5).clamp_(0.0, 255.0).to(torch.uint8).cpu().numpy()
 
 
@@ -147,6 +150,25 @@ def edge_maps(
     return edges
 
 
+def edge_maps_uint8(
+    frames: torch.Tensor, low_threshold: float, high_threshold: float, sigma: float,
+    detector: str,
+) -> np.ndarray:
+    """:func:`edge_maps` as the line detector reads it: ``(B, H, W)`` uint8 in ``{0, 255}``.
+
+    For ``"opencv"`` these are OpenCV's own maps (no round trip through float).
+    """
+    if detector == "opencv":
+        return _opencv_canny(frames, low_threshold, high_threshold, sigma)
+    edges = edge_maps(frames, low_threshold, high_threshold, sigma, detector)
+    return _binary_maps(edges)
+
+
+def _binary_maps(edges: torch.Tensor) -> np.ndarray:
+    """Edge maps :math:`(B, 1, H, W)` to the detector's ``(B, H, W)`` uint8 ``{0, 255}``."""
+    return (edges[:, 0] > 0.5).to(torch.uint8).mul_(255).cpu().numpy()
+
+
 @functools.lru_cache(maxsize=8)
 def _line_detector(length: int, distance: float) -> cv2.ximgproc.FastLineDetector:
     # aperture 0: the input is taken as an edge image (no second Canny inside OpenCV).
@@ -204,8 +226,19 @@ def segments_from_edges(
     edges: torch.Tensor, min_length: float, max_segments: int, distance_threshold: float
 ) -> SegmentSet:
     """:func:`detect_segments` on an edge map :math:`(B, 1, H, W)`, without input checks."""
+    return segments_from_maps(_binary_maps(edges), min_length, max_segments,
+                              distance_threshold, device=edges.device)
+
+
+def segments_from_maps(
+    maps: np.ndarray, min_length: float, max_segments: int, distance_threshold: float,
+    *, device: torch.device | str = "cpu",
+) -> SegmentSet:
+    """:func:`segments_from_edges` on uint8 maps ``(B, H, W)`` in ``{0, 255}``.
+
+    The maps are consumed: OpenCV's line detector overwrites its input.
+    """
     fld = _line_detector(int(np.ceil(min_length)), float(distance_threshold))
-    maps = (edges[:, 0] > 0.5).to(torch.uint8).mul_(255).cpu().numpy()
     found: list[np.ndarray] = []
     for edge_map in maps:  # one call per frame
         lines = fld.detect(np.ascontiguousarray(edge_map))
@@ -220,7 +253,6 @@ def segments_from_edges(
     for b, arr in enumerate(found):
         segments[b, : len(arr)] = arr
         mask[b, : len(arr)] = True
-    device = edges.device
     return SegmentSet(
         segments=torch.from_numpy(segments).to(device), mask=torch.from_numpy(mask).to(device)
     )

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 
 from torchballet._checks import check_shape
 from torchballet.errors import ConfigError, ShapeError
-from torchballet.likelihood.texture import colour_histogram, histogram_density
+from torchballet.likelihood.texture import colour_histogram, histogram_log_density
 
 __all__ = [
     "AppearanceModel",
@@ -105,6 +105,7 @@ def update_foreground(
     rate: float,
     min_confidence: float,
     min_pixels: int = 8,
+    index: torch.Tensor | None = None,
 ) -> AppearanceModel:
     """Blend in each limb's colours at the estimate where the estimate is trusted.
 
@@ -121,6 +122,7 @@ def update_foreground(
         rate: update rate per frame in ``[0, 1]``.
         min_confidence: least confidence for an update.
         min_pixels: least visible pixels of a limb for an update.
+        index: the colour bins of ``features`` (``colour_bin_index``) if already computed.
 
     Returns:
         the updated :class:`AppearanceModel`.
@@ -131,7 +133,8 @@ def update_foreground(
     check_shape(inside, (nb, None, *features.shape[2:]), "inside")
     # every other row and column: a quarter of the work for a smoothed histogram
     weights = _limb_weights(inside[..., ::2, ::2])
-    frame = colour_histogram(features[..., ::2, ::2], weights, bins)
+    sub = None if index is None else index[..., ::2, ::2]
+    frame = colour_histogram(features[..., ::2, ::2], weights, bins, index=sub)
     conf = confidence.detach().to(torch.float32).clamp(0.0, 1.0).repeat_interleave(2, dim=1)
     ok = (conf >= min_confidence) & (4.0 * weights.flatten(2).sum(-1) >= min_pixels)
     w = (rate * conf * ok).unsqueeze(-1)  # (B, 4, 1)
@@ -167,9 +170,10 @@ def log_ratio_maps(
     """
     if not 0.0 < uniform <= 1.0:
         raise ConfigError(f"foreground uniform share must be in (0, 1], got {uniform}")
-    dens = histogram_density(model.histogram, features, _bins_of(model, features.shape[1]),
-                             index)
-    return torch.log((1.0 - uniform) * dens + uniform) - log_background
+    log_fg = histogram_log_density(model.histogram, features,
+                                   _bins_of(model, features.shape[1]), uniform=uniform,
+                                   index=index)
+    return log_fg.sub_(log_background)
 
 
 def foreground_probability(
@@ -194,9 +198,9 @@ def foreground_probability(
     if not 0.0 < prior < 1.0:
         raise ConfigError(f"foreground prior must be in (0, 1), got {prior}")
     arms = AppearanceModel(model.histogram.mean(1, keepdim=True))
-    dens = histogram_density(arms.histogram, features, _bins_of(model, features.shape[1]),
-                             index)
-    log_fg = torch.log((1.0 - uniform) * dens + uniform)
+    log_fg = histogram_log_density(arms.histogram, features,
+                                   _bins_of(model, features.shape[1]), uniform=uniform,
+                                   index=index)
     logit = log_fg - log_background + torch.logit(torch.tensor(prior)).item()
     return torch.sigmoid(logit)
 

@@ -61,7 +61,7 @@ from torchballet.likelihood.scoring import (
     project_poses,
     scale_widths,
 )
-from torchballet.likelihood.texture import colour_features
+from torchballet.likelihood.texture import colour_bin_index, colour_features
 from torchballet.track.contracts import MeasurementModel
 
 __all__ = [
@@ -116,6 +116,10 @@ class ImageLikelihood(MeasurementModel):
         self.appearance_: AppearanceModel | None = None
         self.radius_scale_: torch.Tensor | None = None
         self._feature_cache: tuple[torch.Tensor, int, torch.Tensor] | None = None
+        # the frames ``prepare`` last checked (held, with their version counter): the
+        # ``update`` on the same tensor does not check them again
+        self._checked: tuple[torch.Tensor, int] | None = None
+        self._index_cache: tuple[torch.Tensor, torch.Tensor] | None = None
         self._torso = TorsoBox(body, camera, self.config)
         self._since_update = 0
 
@@ -221,13 +225,15 @@ class ImageLikelihood(MeasurementModel):
         if observation.shape[0] == 0 or min(observation.shape[-2:]) < 3:
             raise ShapeError(f"observation must be a non-empty (B, 3, H, W) batch, got "
                              f"{tuple(observation.shape)}")
-        check_finite(observation, "observation", frame_dim=0)
+        checked = self._checked
+        if checked is None or checked[0] is not observation or checked[1] != observation._version:
+            check_finite(observation, "observation", frame_dim=0)  # not the prepared frames
         features = self._model_features(observation)
         self.background_, self.appearance_, self.reference_ = update_models(
             observation, estimate, confidence, features, background=self.background_,
             appearance=self.appearance_, reference=self.reference_,
             radius_scale=self.radius_scale_, body=self.body, camera=self.camera, config=c,
-            torso=self._torso,
+            torso=self._torso, index=self._bin_index(features),
         )
 
     def _radius_px(self) -> float:
@@ -246,6 +252,15 @@ class ImageLikelihood(MeasurementModel):
         small = colour_features(reduce_frames(frames.to(torch.float32), self.config.model_stride))
         self._feature_cache = (frames, frames._version, small)
         return small
+
+    def _bin_index(self, small: torch.Tensor) -> torch.Tensor:
+        """The colour bins of the model-resolution features, kept for the same tensor."""
+        cache = self._index_cache
+        if cache is not None and cache[0] is small:
+            return cache[1]
+        index = colour_bin_index(small, self.config.colour_bins)
+        self._index_cache = (small, index)
+        return index
 
     # -- per frame ------------------------------------------------------------------
     def _models_for(self, features: torch.Tensor) -> tuple[BackgroundModel, AppearanceModel]:
@@ -296,15 +311,16 @@ class ImageLikelihood(MeasurementModel):
         """
         c = self.config
         check_shape(frames, (None, 3, None, None), "frames")
-        features = frame_features(frames)  # shape and finiteness first
-        check_frames(frames, self.camera)
+        check_frames(frames, self.camera)  # size, finiteness, range: one pass
+        self._checked = (frames, frames._version)
+        features = colour_features(frames.to(torch.float32))
         edges, segments, weight = edge_structure(frames, self.body, self.camera, c)
         log_ratio = prob = None
         if c.needs_background:
             small = self._model_features(frames)
             bg, fg = self._models_for(small)
             log_ratio, prob, weight = appearance_maps(
-                small, bg, fg, segments, weight, self._radius_px(), c)
+                small, bg, fg, segments, weight, self._radius_px(), c, self._bin_index(small))
         return Observation(
             segments=segments, segment_weight=weight, features=features, edges=edges,
             log_ratio=log_ratio, foreground=prob,

@@ -11,6 +11,8 @@ against it by :mod:`~torchballet.likelihood.scoring`.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import torch
@@ -30,8 +32,8 @@ from torchballet.likelihood.config import ImageLikelihoodConfig
 from torchballet.likelihood.edges import (
     SegmentSet,
     contrast_weights,
-    edge_maps,
-    segments_from_edges,
+    edge_maps_uint8,
+    segments_from_maps,
 )
 from torchballet.likelihood.foreground import (
     AppearanceModel,
@@ -97,24 +99,36 @@ def frame_features(frames: torch.Tensor) -> torch.Tensor:
         ShapeError: an empty batch or frames smaller than 3x3.
         ValueRangeError: NaN or infinite pixels (the frame is named).
     """
+    _check_size(frames)
+    check_finite(frames, "frames", frame_dim=0)
+    return colour_features(frames.to(torch.float32))
+
+
+def _check_size(frames: torch.Tensor) -> None:
     if frames.shape[0] == 0 or frames.shape[-1] < 3 or frames.shape[-2] < 3:
         raise ShapeError(
             f"frames must be a non-empty (B, 3, H, W) batch with H, W >= 3, "
             f"got {tuple(frames.shape)}"
         )
-    check_finite(frames, "frames", frame_dim=0)
-    return colour_features(frames.to(torch.float32))
 
 
 def check_frames(frames: torch.Tensor, camera: Camera) -> None:
-    """Frames in ``[0, 1]`` and a camera whose centre lies inside them.
+    """Frames of a usable size, finite, in ``[0, 1]``, with the camera's centre inside.
+
+    One pass over the pixels (their minimum and maximum: NaN and infinities show in
+    them); the full finiteness check runs only to name the bad frame.
 
     Raises:
-        ValueRangeError: pixel values outside ``[0, 1]`` or the camera's centre
-            outside the frames.
+        ShapeError: an empty batch or frames smaller than 3x3.
+        ValueRangeError: NaN or infinite pixels (the frame is named), pixel values
+            outside ``[0, 1]`` or the camera's centre outside the frames.
     """
+    _check_size(frames)
     if frames.is_floating_point() and frames.numel():
-        lo, hi = float(frames.amin()), float(frames.amax())
+        lo_t, hi_t = torch.aminmax(frames.detach())
+        lo, hi = float(lo_t), float(hi_t)
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            check_finite(frames, "frames", frame_dim=0)
         if lo < -1e-6 or hi > 1.0 + 1e-6:
             raise ValueRangeError(
                 f"frames must be RGB in [0, 1] (or uint8 0-255), got values in "
@@ -127,6 +141,12 @@ def check_frames(frames: torch.Tensor, camera: Camera) -> None:
             f"the camera's centre ({cx:.1f}, {cy:.1f}) px lies outside the {w}x{h} "
             f"frames: a camera made for another image size?"
         )
+
+
+@functools.lru_cache(maxsize=8)
+def _torso_lines(body: ArmBody, camera: Camera) -> torch.Tensor:
+    """The torso outline of a body and camera, made once (it never moves)."""
+    return torso_lines(body, camera)
 
 
 def edge_structure(
@@ -146,11 +166,14 @@ def edge_structure(
     """
     c = config
     # The caller checked the frames; the edge functions' own checks are skipped.
-    edges = edge_maps(frames, c.canny_low, c.canny_high, c.canny_sigma, c.edge_detector)
-    segments = segments_from_edges(edges, c.min_segment_length, c.max_segments, 1.5)
+    maps = edge_maps_uint8(frames, c.canny_low, c.canny_high, c.canny_sigma, c.edge_detector)
+    # (a copy: the line detector consumes its input)
+    edges = torch.from_numpy(maps).unsqueeze(1).to(frames.device, torch.float32).div_(255.0)
+    segments = segments_from_maps(maps, c.min_segment_length, c.max_segments, 1.5,
+                                  device=frames.device)
     weight = segments.mask.to(torch.float32)
     if c.explain_torso:
-        torso = torso_lines(body, camera).to(segments.segments.device)
+        torso = _torso_lines(body, camera).to(segments.segments.device)
         explained = explained_by_lines(
             segments.segments, torso, sigma=c.spring_sigma,
             orientation_power=c.orientation_power,
@@ -222,6 +245,7 @@ def appearance_maps(
     weight: torch.Tensor,
     radius_px: float,
     config: ImageLikelihoodConfig,
+    index: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor]:
     """What the video's colour models tell about one frame.
 
@@ -233,6 +257,7 @@ def appearance_maps(
         weight: their weights before the contrast, :math:`(B, S)`.
         radius_px: the upper arm's radius in pixels (:func:`limb_radius_px`).
         config: the likelihood's configuration.
+        index: the colour bins of ``small`` (``colour_bin_index``) if already computed.
 
     Returns:
         the per-limb log-ratio maps :math:`(B, 4, H / s, W / s)` (``None`` without the
@@ -242,7 +267,8 @@ def appearance_maps(
     """
     c = config
     log_ratio = prob = None
-    index = colour_bin_index(small, c.colour_bins)
+    if index is None:
+        index = colour_bin_index(small, c.colour_bins)
     log_bg = log_background(bg, small, c, index)
     if c.uses_ratio:
         log_ratio = log_ratio_maps(fg, small, log_bg, uniform=c.fg_uniform, index=index)

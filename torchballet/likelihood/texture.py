@@ -29,6 +29,7 @@ __all__ = [
     "colour_bin_index",
     "colour_histogram",
     "histogram_density",
+    "histogram_log_density",
 ]
 
 #: number of colour feature channels made by :func:`colour_features`.
@@ -51,10 +52,21 @@ def colour_features(frames: torch.Tensor, floor: float = 0.05) -> torch.Tensor:
         torch.Size([2, 3, 8, 8])
     """
     check_shape(frames, (None, 3, None, None), "frames")
-    total = frames.sum(1, keepdim=True)
     grey = floor / 3.0
-    chroma = (frames[:, :2] + grey) / (total + floor)
-    return torch.cat([chroma, total / 3.0], dim=1).clamp(0.0, 1.0)
+    if frames.requires_grad or not frames.is_floating_point():
+        total = frames.sum(1, keepdim=True)
+        chroma = (frames[:, :2] + grey) / (total + floor)
+        return torch.cat([chroma, total / 3.0], dim=1).clamp(0.0, 1.0)
+    # The same arithmetic written into one buffer: a per-frame pass over every pixel,
+    # so fewer passes and no concatenation (the channel sum adds R, G, B in the order
+    # of ``sum(1)``: the same bits).
+    out = torch.empty(frames.shape, dtype=frames.dtype, device=frames.device)
+    total = out[:, 2:]
+    torch.add(frames[:, 0:1], frames[:, 1:2], out=total).add_(frames[:, 2:3])
+    denominator = total + floor
+    torch.add(frames[:, :2], grey, out=out[:, :2]).div_(denominator)
+    total.div_(3.0)
+    return out.clamp_(0.0, 1.0)
 
 
 def soft_bin_weights(values: torch.Tensor, bins: int) -> torch.Tensor:
@@ -335,3 +347,39 @@ def histogram_density(
     flat = index.reshape(nb, 1, -1).expand(nb, m, -1)
     dens = torch.gather(histograms, 2, flat) * float(n_bins)
     return dens.reshape(nb, m, hh, ww)
+
+
+def histogram_log_density(
+    histograms: torch.Tensor, features: torch.Tensor, bins: int, *, uniform: float,
+    index: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """``log((1 - uniform) * density + uniform)`` of every pixel (:func:`histogram_density`).
+
+    The value depends on a pixel's colour bin only, so it is computed once per bin
+    (``bins ** C`` logarithms instead of one per pixel) and looked up: the same
+    numbers as taking the log of :func:`histogram_density` pixel by pixel.
+
+    Args:
+        histograms: histograms summing to 1 with shape :math:`(B, M, bins ** C)`.
+        features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
+        bins: bins per channel.
+        uniform: share of the uniform density, in ``(0, 1]``.
+        index: :func:`colour_bin_index` of ``features`` if already computed.
+
+    Returns:
+        log densities with shape :math:`(B, M, H, W)`.
+
+    Example:
+        >>> h = torch.full((1, 2, 27), 1 / 27)
+        >>> histogram_log_density(h, torch.rand(1, 3, 5, 5), 3, uniform=0.1).abs().max()
+        tensor(0.)
+    """
+    nb, nc, hh, ww = features.shape
+    n_bins = bins**nc
+    check_shape(histograms, (nb, None, n_bins), "histograms")
+    m = histograms.shape[1]
+    if index is None:
+        index = colour_bin_index(features, bins)
+    table = torch.log((1.0 - uniform) * (histograms * float(n_bins)) + uniform)
+    flat = index.reshape(nb, 1, -1).expand(nb, m, -1)
+    return torch.gather(table, 2, flat).reshape(nb, m, hh, ww)
