@@ -54,8 +54,8 @@ KEY_FRAMES_FILE = "overlay_frames.png"
 #: Frames drawn at a time (one ``draw_overlay`` call).
 CHUNK = 16
 _N_KEY_FRAMES = 5
-#: Bit rate of FFmpeg's codecs per pixel and frame (0.5: the caption's text and the
-#: model's thin lines stay sharp in VP8; 0.2 blurs them).
+#: Bit rate of FFmpeg's codecs per pixel and frame: at 0.5 the background's texture
+#: stays sharp in VP8, at about 0.2 it blurs (``docs/results/report.md``).
 BITS_PER_PIXEL = 0.5
 _CAPTION_LINES = 4
 
@@ -113,8 +113,9 @@ def _quiet_stderr() -> Iterator[None]:
 def _open_writer(path: Path, fmt: VideoFormat, fps: float, size: tuple[int, int]) -> Any:
     """An opened ``cv2.VideoWriter`` of ``size = (W, H)``, or ``None``.
 
-    FFmpeg's codecs get a bit rate of :data:`BITS_PER_PIXEL` (OpenCV's default is
-    about 20 times that: 1.2 MB a second at 560 x 330); other backends their default.
+    FFmpeg's codecs get a bit rate of :data:`BITS_PER_PIXEL` per pixel and frame, at
+    least 1 Mbit/s (OpenCV's default is 2.5 times as large; ``docs/results/report.md``);
+    other backends their default.
     """
     fourcc = cv2.VideoWriter.fourcc(*fmt.fourcc)
     rate = int(min(max(BITS_PER_PIXEL * size[0] * size[1] * fps, 1e6), 2e7))
