@@ -105,7 +105,8 @@ def test_report_fallback_key_frames(tracked, tmp_path: Path, which: str) -> None
     page = write_html_report(tmp_path / "rep", frames, res, model, BODY, cam, video_format=fmt)
     found = check_page(page, T)
     assert "video" not in found.tags
-    assert found.images[KEY_FRAMES_FILE] == (caption_height(W + H) + H, 5 * (W + H))
+    # five key frames, two a row
+    assert found.images[KEY_FRAMES_FILE] == (3 * (caption_height(W + H) + H), 2 * (W + H))
     if fmt is not None:
         assert found.videos == {"overlay.avi": T} and "Motion JPEG" in found.text
     else:

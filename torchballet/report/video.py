@@ -242,8 +242,8 @@ class OverlayVideo(NamedTuple):
         path: the video file, or ``None`` when no writer opened.
         format: its format, or ``None``.
         frames: frames written (or drawn, without a video).
-        key_frames: the PNG of key frames, written when the video does not play in
-            browsers (or there is none); else ``None``.
+        key_frames: the PNG of up to 5 key frames, two a row, written when the video
+            does not play in browsers (or there is none); else ``None``.
         width: the video's width in pixels (frame and top view).
     """
 
@@ -252,6 +252,15 @@ class OverlayVideo(NamedTuple):
     frames: int
     key_frames: Path | None
     width: int
+
+
+def _grid(images: list[np.ndarray], columns: int) -> np.ndarray:
+    """Equal-size images in rows of ``columns`` (the last row padded with white)."""
+    cols = min(columns, len(images))
+    pad = [np.full_like(images[0], 255)] * (-len(images) % cols)
+    tiles = images + pad
+    return np.concatenate([np.concatenate(tiles[r : r + cols], axis=1)
+                           for r in range(0, len(tiles), cols)], axis=0)
 
 
 class _VideoFile:
@@ -360,6 +369,6 @@ def write_overlay_video(
     key_path = None
     if kept:
         key_path = folder / KEY_FRAMES_FILE
-        if not cv2.imwrite(str(key_path), np.concatenate(kept, axis=1)):
+        if not cv2.imwrite(str(key_path), _grid(kept, columns=2)):
             raise OSError(f"{key_path}: OpenCV could not write the image")
     return OverlayVideo(None if video is None else video.path, fmt, t0, key_path, width)
