@@ -10,16 +10,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from types import TracebackType
 
 import cv2
-import numpy as np
 import torch
 
 from torchballet.data.video import DEFAULT_FOLDER_FPS
-from torchballet.errors import ConfigError, ParseError
+from torchballet.errors import ParseError
 
-__all__ = ["VideoSource", "VideoSink", "open_video"]
+__all__ = ["VideoSource", "open_video"]
 
 #: Frame rate of folders of images, single images and files that store none.
 DEFAULT_FPS = DEFAULT_FOLDER_FPS
@@ -126,61 +124,3 @@ def open_video(path: Path) -> VideoSource:
     """
     n = _frame_count(path)
     return _SizedVideoSource(path, n) if n is not None else VideoSource(path)
-
-
-class VideoSink:
-    """Write frames to an mp4 (``mp4v``) or avi (``MJPG``) file as they come.
-
-    Args:
-        path: the file to write (it is created or truncated).
-        fps: frames per second.
-        height: ``H`` of every frame.
-        width: ``W`` of every frame.
-
-    Raises:
-        ConfigError: OpenCV cannot open a writer (unknown suffix, codec, folder).
-    """
-
-    _CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
-
-    def __init__(self, path: Path, fps: float, height: int, width: int) -> None:
-        codec = self._CODECS.get(path.suffix.lower())
-        if codec is None:
-            raise ConfigError(f"{path}: cannot write {path.suffix!r} video")
-        self.path = path
-        self.size = (int(height), int(width))
-        self._writer = cv2.VideoWriter(
-            str(path), cv2.VideoWriter.fourcc(*codec), float(fps), (int(width), int(height))
-        )
-        if not self._writer.isOpened():
-            self._writer.release()
-            raise ConfigError(
-                f"{path}: OpenCV could not open a video writer (codec {codec!r}, "
-                f"{width}x{height} at {fps} fps)"
-            )
-
-    def write(self, frames: torch.Tensor) -> None:
-        """Append frames, float RGB :math:`(N, 3, H, W)` (values clipped to [0, 1])."""
-        if tuple(frames.shape[-2:]) != self.size:
-            raise ConfigError(
-                f"{self.path}: frames are {tuple(frames.shape)}, expected (N, 3, *{self.size})"
-            )
-        u8 = (frames.detach().float().clamp(0, 1) * 255.0 + 0.5).to(torch.uint8)
-        bgr = u8.permute(0, 2, 3, 1).flip(-1).numpy()
-        for img in bgr:
-            self._writer.write(np.ascontiguousarray(img))
-
-    def close(self) -> None:
-        """Finish the file."""
-        self._writer.release()
-
-    def __enter__(self) -> VideoSink:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
