@@ -299,8 +299,11 @@ def track_video(
     names = display_names(model, body)
     res = tracker.track(video if tracked_frames is None else tracked_frames, init,
                         progress=progress)
+    from torchballet.commands.init import camera_to_dict
+
     metadata = {
         "video": source,
+        "camera": camera_to_dict(camera, (video.height, video.width)),
         "dynamics": o.dynamics,
         "particles": o.n_particles,
         "yaw_degrees": o.yaw_degrees,
