@@ -11,11 +11,18 @@ the true number of boundaries):
   behaviours against the exercises;
 * ``cmu05``: CMU subject 05, all trials: primitives and instances per primitive
   (tuning data);
-* ``ballet``: synthetic ballet (tuning data): primitives within +-5 frames, words.
+* ``ballet``: synthetic ballet (tuning data): primitives within +-5 frames, words;
+* ``ballet_behaviours``: the tuning data of the behaviour level (synthetic ballet
+  danced in changing styles, torchballet.evaluate.learning.ballet_behaviour_clips),
+  each clip learned from itself, with the peers.
+
+``--behaviours previous`` runs the behaviour level's previous defaults instead
+(torchballet.evaluate.learning.BEHAVIOUR_CONFIGS).
 
 Example:
     python scripts/eval_segmentation.py --data cmu86 exercises --json out.json
     python scripts/eval_segmentation.py --data exercises --seeds 2000 2001 --lexicon-bits
+    python scripts/eval_segmentation.py --data ballet_behaviours --behaviour-seeds 1000 1001
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from pathlib import Path
 
 import torch
 
+from torchballet.evaluate.learning import BEHAVIOUR_CONFIGS, eval_ballet_behaviours
 from torchballet.evaluate.segmentation import (
     evaluate_ballet,
     evaluate_cmu05,
@@ -43,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         "--data",
         nargs="+",
         default=["cmu86", "exercises"],
-        choices=["cmu86", "exercises", "cmu05", "ballet"],
+        choices=["cmu86", "exercises", "cmu05", "ballet", "ballet_behaviours"],
     )
     ap.add_argument(
         "--cmu", default=str(Path(__file__).resolve().parents[1].parent / "shared/data/cmu")
@@ -51,6 +59,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[2000], help="exercise family seeds")
     ap.add_argument("--n-sequences", type=int, default=4, help="exercise clips per seed")
     ap.add_argument("--ballet-seeds", type=int, nargs="+", default=[1000, 1001])
+    ap.add_argument(
+        "--behaviour-seeds", type=int, nargs="+", default=[1000, 1001], help="ballet_behaviours"
+    )
+    ap.add_argument("--behaviour-clips", type=int, default=8, help="ballet_behaviours clips/seed")
+    ap.add_argument("--behaviour-fps", type=float, default=25.0, help="ballet_behaviours fps")
+    ap.add_argument(
+        "--behaviours",
+        default="default",
+        choices=sorted(BEHAVIOUR_CONFIGS),
+        help="behaviour-level settings (BEHAVIOUR_CONFIGS)",
+    )
     ap.add_argument("--fps86", type=float, default=30.0, help="CMU 86 resampling rate")
     ap.add_argument("--fps05", type=float, default=25.0, help="CMU 05 resampling rate")
     ap.add_argument("--words", action="store_true", help="MDL words as primitives (no grouping)")
@@ -66,8 +85,9 @@ def main(argv: list[str] | None = None) -> int:
         "symbol_holds": args.symbol_holds,
         "lexicon_bits": args.lexicon_bits,
         "seed": args.seed,
+        "behaviour_config": BEHAVIOUR_CONFIGS[args.behaviours],
     }
-    results: dict = {"options": options}
+    results: dict = {"options": {**options, "behaviour_config": args.behaviours}}
     cmu = Path(args.cmu)
     if "cmu86" in args.data:
         if (cmu / "86_01_labels.txt").is_file():
@@ -80,6 +100,11 @@ def main(argv: list[str] | None = None) -> int:
         ]
     if "ballet" in args.data:
         results["ballet"] = [evaluate_ballet(s, 10, options=options) for s in args.ballet_seeds]
+    if "ballet_behaviours" in args.data:
+        results["ballet_behaviours"] = [
+            eval_ballet_behaviours(s, args.behaviour_clips, fps=args.behaviour_fps, options=options)
+            for s in args.behaviour_seeds
+        ]
     if "cmu05" in args.data:
         if (cmu / "05.asf").is_file():
             results["cmu05"] = evaluate_cmu05(cmu, fps=args.fps05, options=options)

@@ -10,10 +10,12 @@ import torch
 from torchballet.errors import ConfigError, ShapeError, ValueRangeError
 from torchballet.learn.behaviours import (
     BehaviourConfig,
+    _primitive_tables,
     behaviour_features,
     cluster_segments,
     find_behaviours,
     kernel_changepoints,
+    longrun_variance,
     rbf_gram,
     shuffle_penalty,
 )
@@ -63,6 +65,30 @@ def test_features_groups_and_bad_segments() -> None:
         behaviour_features(x, [[(0, 10_000, 0)]], 1, 25.0)
     with pytest.raises(ShapeError):
         behaviour_features(torch.zeros(10, 8), segs, 1, 25.0)
+
+
+def test_primitive_tables_occupancy_and_tempo() -> None:
+    segs = [[(0, 25, 1), (25, 100, 0)], [(0, 100, 2)]]
+    occ, log_dur = _primitive_tables(segs, 100, 3, 25.0)
+    assert occ.shape == (100, 6) and log_dur.shape == (100, 2)
+    assert torch.equal(occ.sum(1), torch.full((100,), 2.0, dtype=torch.float64))
+    assert occ[:25, 1].eq(1).all() and occ[25:, 0].eq(1).all() and occ[:, 5].eq(1).all()
+    assert log_dur[0, 0] == pytest.approx(math.log(1.0)) and log_dur[50, 0] == pytest.approx(
+        math.log(3.0)
+    )
+    assert log_dur[:, 1].eq(log_dur[0, 1]).all() and log_dur[0, 1] == pytest.approx(math.log(4.0))
+    with pytest.raises(ShapeError, match="arm 1"):
+        _primitive_tables([[(0, 100, 0)], [(0, 100, 3)]], 100, 3, 25.0)
+
+
+def test_features_symmetry_is_zero_for_arms_together() -> None:
+    x, _, segs = _regimes(0, [0, 1])
+    x[:, 1] = x[:, 0]  # the left arm mirrors the right one exactly
+    f = behaviour_features(x, segs, 3, 25.0, step=5, features=("symmetry",))
+    assert f.shape == (80, 8) and float(f.abs().max()) == 0.0
+    y, _, _ = _regimes(0, [2])  # right arm punches, left arm still
+    g = behaviour_features(y, segs, 3, 25.0, step=5, features=("symmetry",))
+    assert float(g.abs().max()) > 0.0
 
 
 # ----------------------------------------------------------- change points
@@ -140,6 +166,34 @@ def test_shuffle_penalty_short_input() -> None:
     assert shuffle_penalty(torch.eye(10, dtype=torch.float64), 4, 8) == 0.0
 
 
+def test_longrun_variance_iid_and_robust_to_a_change(seed: int) -> None:
+    g = torch.Generator().manual_seed(seed)
+    noise = torch.randn(400, 3, generator=g, dtype=torch.float64)
+    gram = rbf_gram(noise)
+    variance = 1.0 - float(gram.mean())  # the kernel variance of i.i.d. steps
+    assert 0.7 * variance < longrun_variance(gram, 20) < 1.4 * variance
+    step = noise.clone()
+    step[200:] += 3.0  # a change point: one neighbouring difference, the median ignores it
+    gs = rbf_gram(step)
+    inside = 1.0 - float(gs[:200, :200].mean())  # the variance inside the first half
+    assert 0.7 * inside < longrun_variance(gs, 20) < 1.4 * inside
+    assert longrun_variance(gs, 20) < 0.7 * (1.0 - float(gs.mean()))  # not the total
+
+
+def test_longrun_variance_grows_with_correlation(seed: int) -> None:
+    g = torch.Generator().manual_seed(seed)
+    e = torch.randn(600, 2, generator=g, dtype=torch.float64)
+    ar = torch.zeros_like(e)
+    for t in range(1, 600):  # AR(1), correlation time about 10 steps
+        ar[t] = 0.9 * ar[t - 1] + math.sqrt(1 - 0.81) * e[t]
+    iid = longrun_variance(rbf_gram(e), 30)
+    assert longrun_variance(rbf_gram(ar), 30) > 3.0 * iid
+
+
+def test_longrun_variance_too_few_blocks() -> None:
+    assert longrun_variance(torch.eye(10, dtype=torch.float64), 6) == 0.0
+
+
 def test_cluster_segments_recurring() -> None:
     f = torch.cat([torch.zeros(10, 1), 2 * torch.ones(10, 1), torch.zeros(10, 1) + 0.05])
     gram = torch.exp(-torch.cdist(f, f).square()).double()
@@ -174,6 +228,38 @@ def test_find_behaviours_stationary_clip_is_one_behaviour(seed: int) -> None:
     x, _, segs = _regimes(seed, [0, 0, 0])
     res = find_behaviours(x, segs, 3, 25.0)
     assert len(res.segments) == 1
+
+
+def test_find_behaviours_shuffle_calibration_recovers_regimes(seed: int) -> None:
+    x, bounds, segs = _regimes(seed, [0, 1, 2, 0, 1])
+    cfg = BehaviourConfig(
+        calibration="shuffle", features=("pose", "primitives"), context_s=0.1, block_s=1.0
+    )
+    res = find_behaviours(x, segs, 3, 25.0, config=cfg)
+    found = [s for s, _, _ in res.segments[1:]]
+    assert len(found) == len(bounds) and all(abs(a - b) <= 12 for a, b in zip(found, bounds))
+
+
+def test_find_behaviours_short_clip_is_one_behaviour() -> None:
+    x, _, segs = _regimes(0, [0, 2], seconds=2.0)  # 4 s: under two 2.5-s blocks
+    res = find_behaviours(x, [[(0, 100, 0)]] * 2, 1, 25.0)
+    assert [(s, e) for s, e, _ in res.segments] == [(0, 100)]
+
+
+def test_find_behaviours_ballet_styles(seed: int) -> None:
+    """The tuning data: styles of synthetic ballet, with the true primitives."""
+    from torchballet.evaluate.learning import ballet_behaviour_clips
+    from torchballet.evaluate.segmentation import boundaries_of, boundary_scores
+
+    bc = ballet_behaviour_clips(1, seed=seed, n_behaviours=(3, 3))[0]
+    names: dict[str, int] = {}
+    segs = [
+        [(s, e, names.setdefault(lab, len(names))) for s, e, lab in arm] for arm in bc.clip.segments
+    ]
+    res = find_behaviours(bc.clip.angles, segs, len(names), bc.clip.fps)
+    assert abs(len(res.segments) - 3) <= 1
+    true = boundaries_of(bc.behaviours)
+    assert boundary_scores(boundaries_of(res.segments), true, windows=bc.windows)["f1"] >= 0.6
 
 
 def test_find_behaviours_same_seed_same_result() -> None:
@@ -221,6 +307,8 @@ def test_find_behaviours_bad_input() -> None:
         {"recalibrate": -1},
         {"start_quantile": 1.5},
         {"max_points": 3},
+        {"calibration": "slope"},
+        {"penalty_scale": 0.0},
     ],
 )
 def test_config_errors(kwargs: dict) -> None:

@@ -6,28 +6,30 @@ punches, repetitions of an exercise). Behaviours are found per clip, unsupervise
 from that clip alone:
 
 1. **Features** (:func:`behaviour_features`): every ``step_s`` seconds, over a
-   window of ``context_s`` seconds around it, the mean pose (sin and cos of the
-   angles of both arms), the root-mean-square speed of those features, and the
-   share of the window each arm spends in each primitive (the primitive
-   occupancy: the learned model's contribution). Each group is scaled to unit
-   total variance, so none dominates by its number of columns.
+   window of ``context_s`` (1 s) around it, what the primitive sentences of both
+   arms and their motion say: the share of the window each arm spends in each
+   primitive (occupancy), the log duration of the primitive instances (tempo),
+   how far the mirrored arms are apart (symmetry: 0 while they move together)
+   and the root-mean-square speed of the sin and cos of the angles (motion); the
+   mean pose is available and off by default. Each group is scaled to unit total
+   variance, so none dominates by its number of columns.
 2. **Kernel change points** (:func:`kernel_changepoints`): with a Gaussian kernel
    (bandwidth by the median heuristic, :func:`rbf_gram`) the exact dynamic
    programme of kernel change-point detection (Harchaoui and Cappe 2007; Arlot,
    Celisse and Harchaoui, JMLR 2019) gives for every number of segments ``D`` the
    segmentation with the least within-segment kernel scatter
    ``sum_seg [sum_t k(t, t) - (1 / n) sum_{s,t} k(s, t)]``.
-3. **How many** (:func:`shuffle_penalty`): ``D`` minimises the scatter plus
-   ``C s(D)``, the penalty shape of Arlot et al. ``s(D) = c1 log binom(N - 1, D -
-   1) + c2 D`` with their constants ``c1 = 2``, ``c2 = 5``. The constant ``C`` is
-   calibrated on the clip itself by block-shuffled copies (1-s blocks in random
-   order keep every move and cycle but no behaviour; :func:`shuffle_penalty`):
-   first the constant that leaves 3 in 4 of 19 shuffled copies of the whole clip
-   unsegmented (the whole clip's shuffles are contaminated by the contrasts
-   between its behaviours, so the largest would be too strict), then, once,
-   the constant that leaves every one of 19 shuffled copies of each behaviour
-   found unsegmented (a permutation test at about the 5 % level inside the
-   behaviours, free of the contrasts between them).
+3. **How many**: ``D`` minimises the scatter plus ``C s(D)``, the penalty shape
+   of Arlot et al. ``s(D) = c1 log binom(N - 1, D - 1) + c2 D`` with their
+   constants ``c1 = 2``, ``c2 = 5``. For independent steps their constant ``C``
+   is the variance of the kernel features; neighbouring steps of motion are
+   correlated, and a chance split gains in proportion to the *long-run* variance
+   instead (the variance of a block mean times the block length). ``C`` is
+   ``penalty_scale`` times that long-run variance, estimated on the clip itself
+   from the differences of neighbouring 2.5-s blocks with a median
+   (:func:`~torchballet.learn.changepoints.longrun_variance`): a change between
+   behaviours touches one difference and the median ignores it, so the estimate
+   is of the variation *inside* behaviours, whatever the contrasts between them.
 4. **Which** (:func:`cluster_segments`): segments are clustered by Ward's rule in
    the kernel's feature space; two clusters merge while the increase of the
    scatter stays below the price of one more segment model, ``c2 C``, so a
@@ -38,11 +40,21 @@ Choice and why: the paper's second MDL level (words over primitive sentences)
 needs primitive sentences that repeat letter for letter; on real motion a
 behaviour's primitives vary in order and count (CMU 86_01: one sentence per
 arm, no repeated word). Kernel change points compare the *distribution* of
-poses, speeds and primitives of two stretches (a maximum-mean-discrepancy test),
-which is exactly "the same moves keep coming back". The slope heuristic
-(Birge and Massart), the usual calibration of that penalty, was tried first and
-rejected: on block-correlated motion it fits sub-behaviour detail and split
-stationary synthetic ballet clips into 8-12 behaviours.
+the primitives, their tempo and the arms' motion in two stretches (a
+maximum-mean-discrepancy test), which is exactly "the same moves keep coming
+back". Rejected on the tuning data (synthetic ballet danced in changing styles,
+:func:`torchballet.evaluate.learning.ballet_behaviour_clips`; figures in
+docs/results/learning.md): the slope heuristic (split stationary ballet clips in
+8-12); block-shuffled copies as the null (``calibration="shuffle"``, the earlier
+default: the whole clip's shuffles carry the contrasts between its behaviours,
+so their largest constant finds no boundary in clearly different activities,
+while a lower quantile, or shuffles inside the behaviours found, over-segment);
+a permutation test of each pair of neighbouring segments and a top-down
+(E-divisive-like) split test (too little power on stretches of a few blocks);
+an MDL code of the primitive events per segment (found almost no boundary); the
+mean pose as a feature (the ballet styles share their poses; it dilutes the
+kernel); a block length from the clip's primitive durations (no better than
+seconds, and undefined where the primitives are whole activities).
 """
 
 from __future__ import annotations
@@ -59,6 +71,7 @@ from torchballet.learn.changepoints import (
     _select,
     cluster_segments,
     kernel_changepoints,
+    longrun_variance,
     rbf_gram,
     shuffle_penalty,
 )
@@ -67,16 +80,21 @@ __all__ = [
     "BehaviourConfig",
     "BehaviourResult",
     "FEATURE_GROUPS",
+    "CALIBRATIONS",
     "behaviour_features",
     "rbf_gram",
     "kernel_changepoints",
+    "longrun_variance",
     "shuffle_penalty",
     "cluster_segments",
     "find_behaviours",
 ]
 
 #: The feature groups :func:`behaviour_features` can build.
-FEATURE_GROUPS = ("pose", "motion", "primitives")
+FEATURE_GROUPS = ("pose", "motion", "primitives", "symmetry", "tempo")
+
+#: How :func:`find_behaviours` sets the penalty constant (``BehaviourConfig.calibration``).
+CALIBRATIONS = ("longrun", "shuffle")
 
 
 @dataclass(frozen=True)
@@ -96,12 +114,22 @@ class BehaviourConfig:
         penalty_c2: weight of the ``D`` term (Arlot et al.: 5).
         features: feature groups, a subset of :data:`FEATURE_GROUPS`.
         cluster: merge recurring segments into shared labels (step 4).
+        calibration: how the penalty constant ``C`` is set, one of
+            :data:`CALIBRATIONS`: ``"longrun"`` (default) ``penalty_scale`` times
+            the long-run variance of the kernel features
+            (:func:`~torchballet.learn.changepoints.longrun_variance`, blocks of
+            ``block_s``); ``"shuffle"`` the block-shuffled copies of
+            :func:`shuffle_penalty` (the earlier default; ``n_shuffles``,
+            ``seed``, ``recalibrate``, ``null_segments`` and ``start_quantile``
+            apply to it only).
+        penalty_scale: ``C`` over the long-run variance (``"longrun"``); set on the
+            tuning data (synthetic ballet behaviours, docs/results/learning.md).
+        block_s: block length in seconds: of the long-run variance (at least one
+            move and its hold, so that neighbouring blocks are nearly
+            independent inside a behaviour), or of the shuffled blocks.
         n_shuffles: block-shuffled copies that calibrate the penalty
             (:func:`shuffle_penalty`; 19: a chance boundary survives in about 1 of
             20 stationary stretches).
-        block_s: length of the shuffled blocks in seconds (half of ``min_s``:
-            shorter blocks would keep too little of a move, longer ones carry a
-            behaviour's identity into the shuffled copies).
         seed: seed of the shuffles.
         recalibrate: rounds of recalibration on the behaviours found (the null
             then excludes the contrasts between them).
@@ -111,24 +139,31 @@ class BehaviourConfig:
             before the recalibration.
     """
 
-    context_s: float = 0.1
+    context_s: float = 1.0
     step_s: float = 0.1
     min_s: float = 2.0
     max_behaviours: int = 40
     max_points: int = 600
     penalty_c1: float = 2.0
     penalty_c2: float = 5.0
-    features: tuple[str, ...] = ("pose", "primitives")
+    features: tuple[str, ...] = ("motion", "primitives", "symmetry", "tempo")
     cluster: bool = True
+    calibration: str = "longrun"
+    penalty_scale: float = 0.25
+    block_s: float = 2.5
     n_shuffles: int = 19
-    block_s: float = 1.0
     seed: int = 0
     recalibrate: int = 1
     null_segments: int = 4
     start_quantile: float = 0.75
 
     def __post_init__(self) -> None:
-        for name in ("context_s", "step_s", "min_s", "penalty_c2"):
+        if self.calibration not in CALIBRATIONS:
+            raise ConfigError(
+                f"BehaviourConfig.calibration must be one of {list(CALIBRATIONS)}, "
+                f"got {self.calibration!r}"
+            )
+        for name in ("context_s", "step_s", "min_s", "penalty_c2", "penalty_scale"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"BehaviourConfig.{name} must be a positive number, got {v!r}")
@@ -187,6 +222,47 @@ def _window_mean(z: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.T
     return (c[hi] - c[lo]) / (hi - lo).to(z.dtype)[:, None]
 
 
+def _primitive_tables(
+    arm_segments: Sequence[Sequence[tuple[int, int, int]]],
+    t_n: int,
+    n_primitives: int,
+    fps: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per frame the primitive each arm is in (one-hot) and the log duration of that instance.
+
+    Returns:
+        ``(occupancy (T, A K), log_duration (T, A))``, float64; built from +-1 steps
+        at the segment edges and a cumulative sum (no loop over segments).
+
+    Raises:
+        ShapeError: a segment outside ``[0, T)`` or a primitive outside ``[0, K)``.
+    """
+    n_a = max(1, len(arm_segments))
+    d_occ = torch.zeros(t_n + 1, n_a * n_primitives, dtype=torch.float64)
+    d_dur = torch.zeros(t_n + 1, n_a, dtype=torch.float64)
+    for a, segs in enumerate(arm_segments):  # a handful of arms
+        if not segs:
+            continue
+        sek = torch.as_tensor([list(seg) for seg in segs], dtype=torch.long).reshape(-1, 3)
+        s, e, k = sek.unbind(1)
+        bad = ~((s >= 0) & (s < e) & (e <= t_n) & (k >= 0) & (k < n_primitives))
+        if bool(bad.any()):
+            i = int(bad.nonzero()[0])
+            raise ShapeError(
+                f"arm {a}: segment {tuple(sek[i].tolist())} is outside T={t_n} frames or "
+                f"K={n_primitives} primitives"
+            )
+        col = a * n_primitives + k
+        ones = torch.ones(len(s), dtype=torch.float64)
+        d_occ.index_put_((s, col), ones, accumulate=True)
+        d_occ.index_put_((e, col), -ones, accumulate=True)
+        log_d = ((e - s).to(torch.float64) / fps).log()
+        a_col = torch.full_like(s, a)
+        d_dur.index_put_((s, a_col), log_d, accumulate=True)
+        d_dur.index_put_((e, a_col), -log_d, accumulate=True)
+    return d_occ.cumsum(0)[:t_n], d_dur.cumsum(0)[:t_n]
+
+
 def behaviour_features(
     angles: torch.Tensor,
     arm_segments: Sequence[Sequence[tuple[int, int, int]]],
@@ -220,8 +296,8 @@ def behaviour_features(
     Example:
         >>> x = torch.zeros(100, 2, 4)
         >>> segs = [[(0, 100, 0)], [(0, 50, 0), (50, 100, 1)]]
-        >>> behaviour_features(x, segs, 2, 25.0, step=5).shape
-        torch.Size([20, 36])
+        >>> behaviour_features(x, segs, 2, 25.0, step=5).shape  # all groups
+        torch.Size([20, 46])
     """
     check_shape(angles, ("T", "A", "J"), "angles")
     t_n = int(angles.shape[0])
@@ -238,17 +314,17 @@ def behaviour_features(
         v = torch.zeros_like(f)
         v[1:] = (f[1:] - f[:-1]) * fps
         groups.append(_window_mean(v * v, lo, hi).sqrt())
-    if "primitives" in features:
-        occ = torch.zeros(t_n, len(arm_segments) * n_primitives, dtype=torch.float64)
-        for a, segs in enumerate(arm_segments):  # a handful of arms, few segments each
-            for s, e, k in segs:
-                if not (0 <= s < e <= t_n and 0 <= k < n_primitives):
-                    raise ShapeError(
-                        f"arm {a}: segment {(s, e, k)} is outside T={t_n} frames or "
-                        f"K={n_primitives} primitives"
-                    )
-                occ[s:e, a * n_primitives + k] = 1.0
-        groups.append(_window_mean(occ, lo, hi))
+    if "symmetry" in features and angles.shape[1] > 1:
+        # how far the (mirrored) arms are apart: 0 while they move together
+        y = f.reshape(t_n, 2, angles.shape[1], -1)  # (T, sin|cos, A, J)
+        diff = (y[:, :, :1] - y[:, :, 1:]).reshape(t_n, -1)
+        groups.append(_window_mean(diff * diff, lo, hi).sqrt())
+    if "primitives" in features or "tempo" in features:
+        occ, log_dur = _primitive_tables(arm_segments, t_n, n_primitives, fps)
+        if "primitives" in features:
+            groups.append(_window_mean(occ, lo, hi))
+        if "tempo" in features:
+            groups.append(_window_mean(log_dur, lo, hi))
     scaled = [g / g.var(0, unbiased=False).sum().clamp(min=1e-12).sqrt() for g in groups]
     return torch.cat(scaled, dim=1)
 
@@ -288,8 +364,8 @@ def find_behaviours(
         >>> x[:150, :, 0] = 0.5 * torch.sin(t[:150] / 2)[:, None]  # a fast swing, then
         >>> x[150:, :, 3] = 1.0 + 0.3 * torch.sin(t[150:] / 5)[:, None]  # a slow bend
         >>> res = find_behaviours(x, [[(0, 300, 0)]] * 2, 1, 25.0)
-        >>> [s for s, _, _ in res.segments]
-        [0, 150]
+        >>> len(res.segments), abs(res.segments[1][0] - 150) <= 10  # within 0.4 s
+        (2, True)
     """
     cfg = config or BehaviourConfig()
     check_shape(angles, ("T", "A", "J"), "angles")
@@ -315,35 +391,12 @@ def find_behaviours(
     d_max = max(1, min(cfg.max_behaviours, n // min_size))
     block = max(1, round(cfg.block_s * fps / step))
     scatter, bounds = kernel_changepoints(gram, d_max, min_size)
-    c = shuffle_penalty(
-        gram,
-        min(d_max, cfg.null_segments),
-        min_size,
-        c1=cfg.penalty_c1,
-        c2=cfg.penalty_c2,
-        n_shuffles=cfg.n_shuffles,
-        seed=cfg.seed,
-        block=block,
-        quantile=cfg.start_quantile,
-    )
-    d_sel = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c)
-    for _ in range(cfg.recalibrate):  # the null inside the behaviours found so far
-        edges = [0, *bounds[d_sel - 1], n]
-        c = shuffle_penalty(
-            gram,
-            min(d_max, cfg.null_segments),
-            min_size,
-            c1=cfg.penalty_c1,
-            c2=cfg.penalty_c2,
-            n_shuffles=cfg.n_shuffles,
-            seed=cfg.seed,
-            edges=edges,
-            block=block,
-        )
-        d_new = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c)
-        if d_new == d_sel:
-            break
-        d_sel = d_new
+    if cfg.calibration == "longrun":
+        c = cfg.penalty_scale * longrun_variance(gram, block)
+    else:
+        c = _shuffle_calibration(gram, bounds, scatter, d_max, min_size, block, cfg)
+    # no calibration possible (a clip of under two blocks): one behaviour
+    d_sel = _select(scatter, n, cfg.penalty_c1, cfg.penalty_c2, c) if c > 0 else 1
     edges = [0, *bounds[d_sel - 1], n]
     clusters = (
         cluster_segments(gram, edges, cfg.penalty_c2 * c)
@@ -364,6 +417,45 @@ def find_behaviours(
         n_selected=d_sel,
         penalty=c,
     )
+
+
+def _shuffle_calibration(
+    gram: torch.Tensor,
+    bounds: list[list[int]],
+    scatter: torch.Tensor,
+    d_max: int,
+    min_size: int,
+    block: int,
+    cfg: BehaviourConfig,
+) -> float:
+    """``C`` from block-shuffled copies: the whole clip's, then inside the behaviours found."""
+    n = int(gram.shape[0])
+    c1, c2 = cfg.penalty_c1, cfg.penalty_c2
+    null_d = min(d_max, cfg.null_segments)
+
+    def null(edges: list[int] | None, quantile: float) -> float:
+        return shuffle_penalty(
+            gram,
+            null_d,
+            min_size,
+            c1=c1,
+            c2=c2,
+            n_shuffles=cfg.n_shuffles,
+            seed=cfg.seed,
+            edges=edges,
+            block=block,
+            quantile=quantile,
+        )
+
+    c = null(None, cfg.start_quantile)
+    d_sel = _select(scatter, n, c1, c2, c)
+    for _ in range(cfg.recalibrate):  # the null inside the behaviours found so far
+        c = null([0, *bounds[d_sel - 1], n], 1.0)
+        d_new = _select(scatter, n, c1, c2, c)
+        if d_new == d_sel:
+            break
+        d_sel = d_new
+    return c
 
 
 def _labels(

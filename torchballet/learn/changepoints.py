@@ -21,7 +21,13 @@ import torch
 
 from torchballet.errors import ConfigError, ShapeError
 
-__all__ = ["rbf_gram", "kernel_changepoints", "shuffle_penalty", "cluster_segments"]
+__all__ = [
+    "rbf_gram",
+    "kernel_changepoints",
+    "longrun_variance",
+    "shuffle_penalty",
+    "cluster_segments",
+]
 
 
 def rbf_gram(features: torch.Tensor) -> torch.Tensor:
@@ -202,6 +208,47 @@ def shuffle_penalty(
     if not gains:
         return 0.0
     return float(torch.tensor(gains).quantile(quantile))
+
+
+def longrun_variance(gram: torch.Tensor, block: int) -> float:
+    """Long-run variance of the kernel features, robust to change points.
+
+    The steps are cut into consecutive blocks of ``block`` steps with kernel mean
+    embeddings ``mu_j``; the long-run variance (the variance of a block mean times
+    the block length: what the scatter gain of a chance split grows with when
+    neighbouring steps are correlated) is estimated from the differences of
+    *neighbouring* blocks, ``block / 2 * median_j ||mu_j - mu_{j+1}||^2``: a change
+    point touches one difference, the median ignores it, so the contrasts between
+    behaviours do not enter (a difference-based estimator, as in the change-point
+    literature; the median instead of the mean for the few that straddle one).
+
+    Args:
+        gram: kernel matrix, shape :math:`(N, N)`.
+        block: block length in steps (at least the correlation time of the steps).
+
+    Returns:
+        The estimate (``0.0`` with fewer than two blocks).
+
+    Example:
+        >>> g = rbf_gram(torch.randn(200, 3, generator=torch.Generator().manual_seed(0)))
+        >>> 0.5 < longrun_variance(g, 10) < 1.5  # i.i.d. steps: about the variance
+        True
+    """
+    g = gram.to(torch.float64)
+    n = int(g.shape[0])
+    n_b = n // max(1, block)
+    if n_b < 2:
+        return 0.0
+    cum = torch.zeros(n + 1, n + 1, dtype=torch.float64)
+    cum[1:, 1:] = g.cumsum(0).cumsum(1)
+    e = torch.arange(n_b + 1) * block  # block edges
+
+    def box(r0: torch.Tensor, r1: torch.Tensor, c0: torch.Tensor, c1: torch.Tensor) -> torch.Tensor:
+        return cum[r1, c1] - cum[r0, c1] - cum[r1, c0] + cum[r0, c0]
+
+    a0, a1, b1 = e[:-2], e[1:-1], e[2:]
+    d2 = (box(a0, a1, a0, a1) + box(a1, b1, a1, b1) - 2.0 * box(a0, a1, a1, b1)) / block**2
+    return float(block * d2.median() / 2.0)
 
 
 def _select(scatter: torch.Tensor, n: int, c1: float, c2: float, c: float) -> int:
