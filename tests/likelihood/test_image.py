@@ -236,6 +236,46 @@ def test_one_model_per_video(seed):
         torch.testing.assert_close(batched[b], single[0], atol=1e-4, rtol=1e-5)
 
 
+@pytest.mark.parametrize(("n_particles", "chunk_size"), [(37, 4096), (1100, 4096), (40, 16)])
+def test_batch_equals_alone_bitwise(seed, n_particles, chunk_size):
+    """A video's numbers in a batch are bitwise those it gets alone, frame after frame.
+
+    The videos differ (poses, colours, walls), so their segment counts differ; 1100
+    particles score the videos in separate passes, a chunk size of 16 splits each video's
+    particles into chunks.
+    """
+    other = [(0.2, 0.3, 0.9), (0.3, 0.3, 0.95), (0.9, 0.2, 0.9), (0.8, 0.3, 0.8)]
+    looks = [{}, {"colours": other, "wall": 0.6}, {"wall": 0.45, "noise": 0.04}]
+    poses = torch.stack([POSE, POSE + 0.15, POSE - 0.1])
+    g = torch.Generator().manual_seed(seed)
+    frames = [torch.stack([draw_figure(poses[b] + 0.08 * t, seed + t, **looks[b])
+                           for b in range(3)]) for t in range(3)]
+    angles = [poses[:, None] + 0.2 * torch.randn(3, n_particles, 2, 4, generator=g)
+              for _ in range(3)]
+    weights = [torch.softmax(torch.randn(3, n_particles, 2, generator=g), dim=1)
+               for _ in range(3)]
+    config = ImageLikelihoodConfig(chunk_size=chunk_size)
+
+    def run(videos: slice) -> list[torch.Tensor]:
+        lik = ImageLikelihood(BODY, CAM, config)
+        lik.initialize(frames[0][videos], poses[videos])
+        out = []
+        for t in (1, 2):
+            obs = lik.prepare(frames[t][videos])
+            ll = lik.log_likelihood_arms(angles[t][videos], obs)
+            conf = lik.confidence(angles[t][videos], weights[t][videos])
+            lik.update(frames[t][videos], poses[videos] + 0.08 * t, conf)
+            assert lik.background_ is not None and lik.appearance_ is not None
+            out += [ll, conf, lik.appearance_.histogram, *lik.background_]
+        return out
+
+    batched = run(slice(0, 3))
+    for b in range(3):
+        alone = run(slice(b, b + 1))
+        for x, y in zip(batched, alone):
+            assert torch.equal(x[b], y[0])
+
+
 @pytest.mark.parametrize("thickness", [0.7, 1.0, 1.4])
 def test_fitted_widths_follow_the_video(thickness):
     cam = Camera.fit_to_image(BODY, 240, 320)

@@ -12,8 +12,6 @@ from torchballet.likelihood.background import (
     BackgroundModel,
     background_log_density,
     fit_background,
-    limb_masks,
-    torso_mask,
     update_background,
 )
 from torchballet.likelihood.distortion import apply_distortion, distortion_factor
@@ -39,6 +37,7 @@ from torchballet.likelihood.image import (
     Observation,
     scale_widths,
 )
+from torchballet.likelihood.masks import limb_masks, torso_mask
 from torchballet.likelihood.springs import (
     SpringForce,
     explained_by_lines,

@@ -21,11 +21,9 @@ from torchballet.errors import ShapeError
 from torchballet.likelihood.background import (
     BackgroundModel,
     fit_background,
-    limb_mask_set,
     noise_std,
     reduce_frames,
     select_videos,
-    torso_mask,
     update_background,
 )
 from torchballet.likelihood.config import ImageLikelihoodConfig
@@ -34,6 +32,7 @@ from torchballet.likelihood.foreground import (
     fit_foreground,
     update_foreground,
 )
+from torchballet.likelihood.masks import limb_mask_set, torso_mask
 from torchballet.likelihood.observation import edge_structure, limb_radius_px
 from torchballet.likelihood.scoring import edge_limbs, project_poses, scale_widths
 from torchballet.likelihood.texture import block_histograms, colour_features

@@ -16,11 +16,11 @@ histogram with a uniform floor. A global brightness gain (the median over known
 pixels of observed / learned intensity) absorbs lighting drift before the Gaussian
 is evaluated.
 
-Functional core: :func:`limb_masks` (the projected arms' silhouette, grown or shrunk
-by a margin) and :func:`torso_mask`, :func:`fit_background`, :func:`update_background` (a running
-average over the pixels far from the estimate's silhouette) and
-:func:`background_log_density`. :class:`~torchballet.likelihood.image.ImageLikelihood`
-holds one :class:`BackgroundModel` per video.
+Functional core: :func:`fit_background`, :func:`update_background` (a running average
+over the pixels far from the estimate's silhouette, the masks of
+:mod:`~torchballet.likelihood.masks`) and :func:`background_log_density`.
+:class:`~torchballet.likelihood.image.ImageLikelihood` holds one :class:`BackgroundModel`
+per video.
 """
 
 from __future__ import annotations
@@ -34,10 +34,10 @@ import torch
 import torch.nn.functional as F
 
 from torchballet._checks import check_shape
-from torchballet.body.camera import Camera, project_points
-from torchballet.body.kinematics import ArmBody, forward_kinematics
-from torchballet.body.projection import torso_lines
 from torchballet.errors import ConfigError, ShapeError
+
+# The arms' silhouette masks live in ``masks``; their old home re-exports them.
+from torchballet.likelihood.masks import limb_mask_set, limb_masks, reduced_grid, torso_mask
 from torchballet.likelihood.texture import colour_histogram, histogram_log_density
 
 __all__ = [
@@ -58,8 +58,6 @@ __all__ = [
     "select_videos",
 ]
 
-#: parts of :func:`limb_masks`: the four limbs (projection order), then the two hands.
-N_PARTS = 6
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -105,185 +103,6 @@ def select_videos(model: BackgroundModel, batch: int) -> BackgroundModel:
     )
 
 
-def _part_geometry(
-    angles: torch.Tensor, body: ArmBody, camera: Camera
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Start, end ``(..., 6, 2)`` pixels and radii ``(6, 2)`` pixels of limbs and hands."""
-    joints = project_points(forward_kinematics(angles, body), camera)  # (..., 2, 3, 2)
-    elbow_wrist = joints[..., 2, :] - joints[..., 1, :]
-    length = torch.sqrt((elbow_wrist * elbow_wrist).sum(-1, keepdim=True) + 1e-6)
-    hand_px = body.hand_length * camera.scale
-    tips = joints[..., 2, :] + elbow_wrist / length * hand_px  # (..., 2, 2)
-    starts = torch.cat([joints[..., 0:2, :], joints[..., 2:3, :]], dim=-2)  # (..., A, 3, 2)
-    ends = torch.cat([joints[..., 1:3, :], tips.unsqueeze(-2)], dim=-2)
-    # order: R upper, R fore, L upper, L fore, R hand, L hand
-    order = [0, 1, 3, 4, 2, 5]
-    lead = angles.shape[:-2]
-    a = starts.reshape(*lead, 6, 2)[..., order, :]
-    b = ends.reshape(*lead, 6, 2)[..., order, :]
-    hand_r = max(0.5 * body.hand_length, 1.15 * body.forearm_radius_end)
-    radii = torch.tensor(
-        [
-            [body.upper_arm_radius, body.upper_arm_radius_end],
-            [body.forearm_radius, body.forearm_radius_end],
-            [body.upper_arm_radius, body.upper_arm_radius_end],
-            [body.forearm_radius, body.forearm_radius_end],
-            [body.forearm_radius_end, hand_r],
-            [body.forearm_radius_end, hand_r],
-        ],
-        dtype=angles.dtype,
-        device=angles.device,
-    ) * camera.scale
-    return a, b, radii
-
-
-def limb_masks(
-    pose: torch.Tensor,
-    body: ArmBody,
-    camera: Camera,
-    height: int,
-    width: int,
-    *,
-    grow: float = 0.0,
-    radius_scale: torch.Tensor | None = None,
-    stride: int = 1,
-) -> torch.Tensor:
-    """Pixels inside each projected limb and hand, grown (or shrunk) by ``grow`` pixels.
-
-    Each part is a tapered capsule around its projected axis with the body model's
-    radii (the hands: a capsule from the wrist along the forearm, ``hand_length`` long),
-    drawn with OpenCV at 1/16 pixel precision (a convex polygon and two discs per part):
-    the silhouette of the arms. Negative ``grow`` keeps the pixels deeper inside than
-    ``-grow``; a part thinner than that is empty.
-
-    Args:
-        pose: radians with shape :math:`(B, A=2, J=4)`.
-        body: the body model.
-        camera: the camera.
-        height: image height ``H``.
-        width: image width ``W``.
-        grow: pixels added to every radius (negative: removed).
-        radius_scale: factors on the four limbs' radii per video, :math:`(B, 4)`
-            (e.g. fitted to the video's limb widths); ``None`` keeps the body's.
-        stride: the masks are for frames reduced ``stride`` times by averaging
-            ``stride x stride`` blocks (see :func:`reduced_grid`); ``height``, ``width``
-            are the reduced sizes, ``grow`` stays in full-resolution pixels.
-
-    Returns:
-        boolean masks with shape :math:`(B, 6, H, W)`: right upper arm, right forearm,
-        left upper arm, left forearm, right hand, left hand.
-
-    Example:
-        >>> cam = Camera.fit_to_image(ArmBody(), 48, 64)
-        >>> limb_masks(torch.zeros(1, 2, 4), ArmBody(), cam, 48, 64).shape
-        torch.Size([1, 6, 48, 64])
-    """
-    return limb_mask_set(pose, body, camera, height, width, grows=(grow,),
-                         radius_scale=radius_scale, stride=stride)[0]
-
-
-def limb_mask_set(
-    pose: torch.Tensor,
-    body: ArmBody,
-    camera: Camera,
-    height: int,
-    width: int,
-    *,
-    grows: tuple[float, ...],
-    radius_scale: torch.Tensor | None = None,
-    stride: int = 1,
-) -> list[torch.Tensor]:
-    """:func:`limb_masks` for several growths at once (the projection is made once).
-
-    Returns:
-        one boolean mask :math:`(B, 6, H, W)` per entry of ``grows``.
-    """
-    check_shape(pose, (None, 2, 4), "pose")
-    nb = pose.shape[0]
-    with torch.no_grad():
-        a0, b0, radii = _part_geometry(pose.detach().to(torch.float32).cpu(), body, camera)
-    r0 = radii.unsqueeze(0).expand(nb, N_PARTS, 2).clone()  # (B, 6, 2) start/end
-    if radius_scale is not None:
-        check_shape(radius_scale, (nb, 4), "radius_scale")
-        r0[:, :4] *= radius_scale.detach().to(torch.float32).cpu().unsqueeze(-1)
-    a, b = reduced_grid(a0, stride), reduced_grid(b0, stride)
-    d = b - a
-    length = torch.sqrt((d * d).sum(-1, keepdim=True)).clamp(min=1e-6)
-    normal = torch.stack([-d[..., 1], d[..., 0]], dim=-1) / length  # (B, 6, 2)
-    ends16 = (torch.stack([a, b], dim=2) * 16.0).round().to(torch.int64).numpy()
-    out = []
-    for grow in grows:
-        r = (r0 + grow) / stride
-        # polygon a+r0 n, b+r1 n, b-r1 n, a-r0 n; in 1/16 pixels for cv2's shift=4
-        poly = torch.stack([a + r[..., :1] * normal, b + r[..., 1:] * normal,
-                            b - r[..., 1:] * normal, a - r[..., :1] * normal], dim=2)
-        poly16 = (poly * 16.0).round().to(torch.int32).numpy()
-        rad16 = (r * 16.0).round().to(torch.int64).numpy()
-        masks = np.zeros((nb, N_PARTS, height, width), np.uint8)
-        for v in range(nb):  # a handful of parts per video
-            for k in range(N_PARTS):
-                if rad16[v, k].max() <= 0:
-                    continue
-                canvas = masks[v, k]
-                cv2.fillConvexPoly(canvas, poly16[v, k].reshape(4, 1, 2), 1,
-                                   lineType=cv2.LINE_8, shift=4)
-                for e in range(2):
-                    if rad16[v, k, e] > 0:
-                        centre = (int(ends16[v, k, e, 0]), int(ends16[v, k, e, 1]))
-                        cv2.circle(canvas, centre, int(rad16[v, k, e]), 1, thickness=-1,
-                                   lineType=cv2.LINE_8, shift=4)
-        out.append(torch.from_numpy(masks.view(bool)).to(pose.device))
-    return out
-
-
-def reduced_grid(points: torch.Tensor, stride: int) -> torch.Tensor:
-    """Full-resolution pixel coordinates ``(..., 2)`` in a frame reduced ``stride`` times.
-
-    Reduced pixel ``j`` averages full pixels ``stride * j .. stride * j + stride - 1``,
-    so its centre lies at full coordinate ``stride * j + (stride - 1) / 2``.
-
-    Example:
-        >>> reduced_grid(torch.tensor([0.5, 2.5]), 2)
-        tensor([0., 1.])
-    """
-    if stride == 1:
-        return points
-    return (points - 0.5 * (stride - 1)) / stride
-
-
-def torso_mask(
-    body: ArmBody, camera: Camera, height: int, width: int, grow: float = 0.0, stride: int = 1
-) -> torch.Tensor:
-    """Pixels inside the body model's torso box grown by ``grow`` pixels.
-
-    The torso does not move but wears the arms' clothing: a background that learned it
-    would explain an arm in front of it as well as the torso itself.
-
-    Args:
-        body: the body model.
-        camera: the camera.
-        height: image height ``H``.
-        width: image width ``W``.
-        grow: pixels added on every side (full resolution).
-        stride: as in :func:`limb_masks`.
-
-    Returns:
-        a boolean mask with shape :math:`(1, 1, H, W)`.
-
-    Example:
-        >>> cam = Camera.fit_to_image(ArmBody(), 48, 64)
-        >>> torso_mask(ArmBody(), cam, 48, 64).shape
-        torch.Size([1, 1, 48, 64])
-    """
-    corners = torso_lines(body, camera)[:, 0]  # (4, 2): the box's corners
-    lo = reduced_grid(corners.amin(0) - grow, stride)
-    hi = reduced_grid(corners.amax(0) + grow, stride)
-    ys = torch.arange(height, dtype=torch.float32).reshape(height, 1)
-    xs = torch.arange(width, dtype=torch.float32).reshape(1, width)
-    inside = (xs >= lo[0]) & (xs <= hi[0]) & (ys >= lo[1]) & (ys <= hi[1])
-    return inside[None, None]
-
-
 def reduce_frames(frames: torch.Tensor, stride: int) -> torch.Tensor:
     """Average ``stride x stride`` pixel blocks (the last partial ones dropped).
 
@@ -301,8 +120,7 @@ def reduce_frames(frames: torch.Tensor, stride: int) -> torch.Tensor:
         return frames
     if stride != 2 or frames.requires_grad or not frames.is_floating_point():
         return F.avg_pool2d(frames, stride)
-    # avg_pool2d's own sum, in its order ((a + b) + c) + d, times 1/4 (exact): the
-    # same values in a third of the time on one thread.
+    # avg_pool2d's sum in its order ((a + b) + c) + d, times 1/4: its bits, 3x faster
     h, w = frames.shape[-2] // 2 * 2, frames.shape[-1] // 2 * 2
     top, bottom = frames[..., 0:h:2, :w], frames[..., 1:h:2, :w]
     out = torch.add(top[..., 0::2], top[..., 1::2])
@@ -431,7 +249,8 @@ def fit_background(
         features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
         seen: pixels that show the background, :math:`(B, 1, H, W)` in ``{0, 1}`` (away
             from the arms' silhouette at the frame's pose grown by a margin,
-            :func:`limb_masks`, and maybe from the torso, :func:`torso_mask`).
+            :func:`~torchballet.likelihood.masks.limb_masks`, and maybe from the torso,
+            :func:`~torchballet.likelihood.masks.torso_mask`).
         noise: RGB noise standard deviation per video, :math:`(B,)` (:func:`noise_std`).
         bins: bins per channel of the global histogram.
         std_floor: least standard deviation of a pixel's Gaussian, per channel.
@@ -509,14 +328,15 @@ def update_background(
     known = model.known
     # a pixel's first observation replaces its fill (or nothing); later ones blend in
     first = 1.0 - model.seen
-    w = away * conf * (first + (1.0 - first) * rate)  # (B, 1, H, W)
+    not_first = 1.0 - first
+    w = (away * conf).mul_(first + not_first * rate)  # (B, 1, H, W)
     resid = feats - model.mean
     # a pixel not seen before keeps its prior variance (the fill's, or the first frame's
-    # neighbourhood's): one residual says little about the spread
-    target_var = (1.0 - first) * resid.square() + first * model.var
-    mean = model.mean + w * resid
+    # neighbourhood's): one residual says little about the spread (fresh buffers in place)
+    target_var = resid.square().mul_(not_first).add_(first * model.var)
+    mean = (w * resid).add_(model.mean)
     # (a running mean of squared residuals includes the camera noise: no noise floor)
-    var = ((1.0 - w) * model.var + w * target_var).clamp_(min=std_floor**2)
+    var = target_var.mul_(w).add_((1.0 - w) * model.var).clamp_(min=std_floor**2)
     new_known = known + away * conf * (1.0 - known)
     # the global histogram from every other row and column: a quarter of the work
     sub = None if index is None else index[..., ::2, ::2]
@@ -587,9 +407,8 @@ def background_log_density(
     check_shape(features, (model.batch_size, model.mean.shape[1], *model.mean.shape[2:]),
                 "features")
     feats = features.to(torch.float32)
-    # Channel by channel, in place: the gain scales only the intensity (the last
-    # channel; the others' factor 1 changed nothing), and the Mahalanobis and log-variance
-    # sums run over the channels in the order of ``sum(1)``.
+    # By channel, in place: the gain scales the intensity (last) only, and the sums run
+    # over the channels in the order of ``sum(1)``.
     maha = logdet = torch.empty(0)
     for ch in range(nc):
         mean, var = model.mean[:, ch : ch + 1], model.var[:, ch : ch + 1]

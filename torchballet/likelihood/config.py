@@ -46,9 +46,11 @@ class ImageLikelihoodConfig:
             ``"kl"`` texture term.
         texture_weight: ``lambda``, weight of ``-sum KL``.
         kl_eps: KL smoothing per bin.
-        chunk_size: most particles (``B * P``) scored in one pass; larger sets go in
-            chunks of particles so the intermediates stay in cache (results agree up to
-            the pruning bound).
+        chunk_size: most particles of one video scored in one pass; a larger set goes
+            in chunks of particles so the intermediates stay in cache (results agree up
+            to the pruning bound). Videos are grouped into passes of about
+            :data:`~torchballet.likelihood.scoring.PASS_PARTICLES` particles, which
+            changes no number.
         distortion: blend each limb's term by the distortion factor (section 3.3), so
             a foreshortened limb's measurement counts less.
         texture_model: ``"ratio"`` (foreground / background log-likelihood ratio of the

@@ -77,7 +77,7 @@ def fit_foreground(
     Args:
         features: colour features in ``[0, 1]`` with shape :math:`(B, C, H, W)`.
         inside: the limbs' pixels at the frame's pose, :math:`(B, N >= 4, H, W)`
-            (:func:`~torchballet.likelihood.background.limb_masks`, best shrunk a
+            (:func:`~torchballet.likelihood.masks.limb_masks`, best shrunk a
             little so no background pixel counts).
         bins: bins per channel.
         min_pixels: a limb with fewer pixels (seen end-on, out of the image) takes the

@@ -171,20 +171,37 @@ class ImageLikelihood(MeasurementModel):
                 :math:`(B, 3, H, W)`.
             pose: the pose in that frame, radians :math:`(B, A=2, J=4)`.
         """
-        c = self.config
         check_shape(first_observation, (None, 3, None, None), "first_observation")
         check_shape(pose, (first_observation.shape[0], 2, 4), "pose")
         check_finite(pose, "pose")
         features = frame_features(first_observation)
         pose = pose.detach().to(torch.float32)
-        self.radius_scale_ = None
         self._since_update = 0
-        if c.fit_widths:
-            self.radius_scale_ = fit_widths(first_observation, pose, self.body, self.camera, c)
-        self.reference_, self.background_, self.appearance_ = first_frame_models(
-            first_observation, pose, features, self.radius_scale_, body=self.body,
-            camera=self.camera, config=c, torso=self._torso,
+        # Video by video (once per video, not per frame): the projection's matrix
+        # products round by their size, and each video learns exactly what it learns
+        # alone.
+        learned = [
+            self._first_frame(first_observation[b : b + 1], pose[b : b + 1],
+                              features[b : b + 1])
+            for b in range(first_observation.shape[0])
+        ]
+        scales, references, backgrounds, appearances = zip(*learned)
+        self.radius_scale_ = None if scales[0] is None else torch.cat(scales)
+        self.reference_ = torch.cat(references)
+        self.background_ = BackgroundModel(*(torch.cat(t) for t in zip(*backgrounds)))
+        self.appearance_ = AppearanceModel(torch.cat([a.histogram for a in appearances]))
+
+    def _first_frame(
+        self, frame: torch.Tensor, pose: torch.Tensor, features: torch.Tensor
+    ) -> tuple[torch.Tensor | None, torch.Tensor, BackgroundModel, AppearanceModel]:
+        """Widths, reference blocks, background and colours of one video, ``(1, ...)``."""
+        c = self.config
+        scale = fit_widths(frame, pose, self.body, self.camera, c) if c.fit_widths else None
+        reference, background, appearance = first_frame_models(
+            frame, pose, features, scale, body=self.body, camera=self.camera, config=c,
+            torso=self._torso,
         )
+        return scale, reference, background, appearance
 
     def update(
         self, observation: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
@@ -342,8 +359,8 @@ class ImageLikelihood(MeasurementModel):
         """
         edge, texture, ratio = self._limb_terms(angles, observation)
         if distortion:
-            edge_total = apply_distortion(edge, ratio).sum(-1)
-            texture_total = apply_distortion(texture, ratio).sum(-1)
+            edge_total = apply_distortion(_particles_inner(edge), ratio).sum(-1)
+            texture_total = apply_distortion(_particles_inner(texture), ratio).sum(-1)
         else:
             edge_total, texture_total = edge.sum(-1), texture.sum(-1)
         return LikelihoodTerms(edge_total, texture_total, edge, texture, ratio)
@@ -378,7 +395,7 @@ class ImageLikelihood(MeasurementModel):
             log values :math:`(B, P, A)`, differentiable w.r.t. ``angles``.
         """
         edge, texture, ratio = self._limb_terms(angles, observation)
-        per_limb = edge + texture  # (B, P, 4): R upper, R fore, L upper, L fore
+        per_limb = _particles_inner(edge + texture)  # (B, P, 4): R upper, R fore, L upper, L fore
         if self.config.distortion if distortion is None else distortion:
             per_limb = apply_distortion(per_limb, ratio)
         return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
@@ -407,3 +424,15 @@ class ImageLikelihood(MeasurementModel):
         check_particles(angles, obs, self.config, self.reference_)
         return limb_terms(angles, obs, body=self.body, camera=self.camera, config=self.config,
                           radius_scale=self.radius_scale_, reference=self.reference_)
+
+
+def _particles_inner(per_limb: torch.Tensor) -> torch.Tensor:
+    """Per-limb values :math:`(B, P, 4)` with the particles innermost in memory.
+
+    One pass over all particles leaves them so; passes in groups are concatenated
+    limb-last. The distortion's mean over the particles rounds by the layout it reads,
+    so both get the one layout and a video's numbers do not depend on its batch.
+    """
+    if per_limb.stride(1) == 1:
+        return per_limb
+    return per_limb.transpose(1, 2).contiguous().transpose(1, 2)

@@ -86,6 +86,17 @@ class Observation:
         """``B``, the number of videos."""
         return int(self.features.shape[0])
 
+    def videos(self, start: int, stop: int) -> Observation:
+        """The observation of videos ``start .. stop - 1`` (views, no copies)."""
+        sl = slice(start, stop)
+        return Observation(
+            segments=SegmentSet(self.segments.segments[sl], self.segments.mask[sl]),
+            segment_weight=self.segment_weight[sl], features=self.features[sl],
+            edges=self.edges[sl],
+            log_ratio=None if self.log_ratio is None else self.log_ratio[sl],
+            foreground=None if self.foreground is None else self.foreground[sl],
+        )
+
 
 def limb_radius_px(body: ArmBody, camera: Camera) -> float:
     """The upper arm's radius in pixels: the length unit of the image margins."""

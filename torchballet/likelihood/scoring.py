@@ -27,6 +27,7 @@ from torchballet.likelihood.springs import grouped_log_support
 from torchballet.likelihood.texture import texture_log_likelihood
 
 __all__ = [
+    "PASS_PARTICLES",
     "LikelihoodTerms",
     "scale_widths",
     "project_poses",
@@ -35,6 +36,12 @@ __all__ = [
     "limb_terms",
     "pose_confidence",
 ]
+
+
+#: Videos are scored together in passes of about this many particles: the pairs and
+#: histograms of a pass then stay in the cache (at B = 8, P = 512 one pass of all 4096
+#: particles cost about 1.3x four passes of 1024 per particle). It changes no number.
+PASS_PARTICLES = 2048
 
 
 class LikelihoodTerms(NamedTuple):
@@ -226,7 +233,10 @@ def limb_terms(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Per-limb edge and texture terms and length ratios, each :math:`(B, P, 4)`.
 
-    Particle sets larger than ``config.chunk_size`` go in chunks of particles.
+    The videos are scored in groups of about :data:`PASS_PARTICLES` particles (a
+    video's numbers do not depend on its group: every term is computed per video), and
+    a video with more than ``config.chunk_size`` particles in chunks of its particles
+    (results agree up to the pruning bound).
 
     Args:
         angles: checked particles, radians, :math:`(B, P, A=2, J=4)`.
@@ -238,16 +248,29 @@ def limb_terms(
         reference: the ``"kl"`` term's block histograms or ``None``.
     """
     nb, npart = angles.shape[:2]
-    step = max(1, config.chunk_size // nb)
+    group = max(1, min(nb, PASS_PARTICLES // npart))
+    step = config.chunk_size
+    if group == nb and npart <= step:
+        return _limb_terms_chunk(angles, obs, body, camera, config, radius_scale, reference)
+    groups = []
+    for start in range(0, nb, group):  # a few groups of videos, for cache-sized passes
+        stop = min(nb, start + group)
+        o = obs if (start, stop) == (0, nb) else obs.videos(start, stop)
+        scale, ref = _videos(radius_scale, start, stop), _videos(reference, start, stop)
+        parts = [
+            _limb_terms_chunk(a, o, body, camera, config, scale, ref)
+            for a in angles[start:stop].split(step, dim=1)
+        ]
+        groups.append(tuple(torch.cat(t, 1) for t in zip(*parts)))
+    edge, texture, ratio = (torch.cat(t, 0) for t in zip(*groups))
+    return edge, texture, ratio
 
-    def chunk(a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        return _limb_terms_chunk(a, obs, body, camera, config, radius_scale, reference)
 
-    if npart <= step:
-        return chunk(angles)
-    parts = [chunk(a) for a in angles.split(step, dim=1)]
-    edge, texture, ratio = zip(*parts)
-    return torch.cat(edge, 1), torch.cat(texture, 1), torch.cat(ratio, 1)
+def _videos(t: torch.Tensor | None, start: int, stop: int) -> torch.Tensor | None:
+    """Rows ``start .. stop - 1`` of per-video state (``None`` or one shared row as is)."""
+    if t is None or t.shape[0] == 1:
+        return t
+    return t[start:stop]
 
 
 def _limb_terms_chunk(

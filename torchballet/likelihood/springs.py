@@ -273,23 +273,25 @@ def grouped_log_support(
             s_lo = torch.minimum(segments[..., :2], segments[..., 2:]).unsqueeze(1)
             s_hi = torch.maximum(segments[..., :2], segments[..., 2:]).unsqueeze(1)
             near = ((s_hi >= lo) & (s_lo <= hi)).all(-1) & (weight > 0).unsqueeze(1)
-            counts = near.sum(-1).amax(0).tolist()  # (G,) most kept over the videos
+            kept = near.sum(-1).T.tolist()  # (G, B) segments kept per group and video
             order = torch.argsort((~near).to(torch.int8), dim=2, stable=True)
     out = []
     for g in range(ng):  # a few groups (limbs); the particles stay batched
-        seg_g, factor_g = segments, per_segment
+        seg_g, factor_g, per_video = segments, per_segment, None
         if near is not None:
-            if counts[g] == 0:
+            count = max(kept[g])
+            if count == 0:
                 # No segment near any line: the floor, still attached to the graph.
                 out.append(lines[:, g].sum(dim=(-1, -2)) * 0.0 + math.log(eps))
                 continue
-            idx = order[:, g, : counts[g]]
+            idx = order[:, g, :count]
             seg_g = torch.gather(segments, 1, idx[..., None].expand(-1, -1, 4))
             factor_g = torch.gather(per_segment, 1, idx) * torch.gather(near[:, g], 1, idx)
+            per_video = kept[g]
         out.append(
             _log_support(
                 frame[:, g], offset[:, g], length[:, g], seg_g, factor_g,
-                orientation_power, eps,
+                orientation_power, eps, per_video,
             )
         )
     return torch.stack(out, dim=1)
@@ -303,17 +305,33 @@ def _log_support(
     per_segment: torch.Tensor,
     orientation_power: int,
     eps: float,
+    per_video: list[int] | None = None,
 ) -> torch.Tensor:
     """``log(eps + support)`` of lines against segments, pairs ``(B, N, S)``.
 
     From line frames ``(B, 2N, 2)``, offsets ``(B, 2N)``, lengths ``(B, N)``, segments
     ``(B, S, 4)`` and per-segment factors ``w / |segment|^(2k)``, ``(B, S)``.
+    ``per_video``: how many of the ``S`` segments are video ``b``'s own (the rest pad
+    it to the batch's most, with factor 0).
     """
     nb, nl, ns = length.shape[0], length.shape[1], segments.shape[1]
     # ends end-major, (x1, y1) of all segments then (x2, y2): the products below come
     # out as contiguous (B, N, S) planes.
     ends = segments.reshape(nb, ns, 2, 2).transpose(1, 2).reshape(nb, 2 * ns, 2)
-    proj = torch.baddbmm(-offset.unsqueeze(-1), frame, ends.transpose(1, 2))  # (B, 2N, 2S)
+    bias = -offset.unsqueeze(-1)
+    if per_video is None or min(per_video) == ns:
+        proj = torch.baddbmm(bias, frame, ends.transpose(1, 2))  # (B, 2N, 2S)
+    else:
+        # Video by video on its own segments (a few small products): a matrix product
+        # rounds by its shape, and these are the shapes the video has alone.
+        proj = frame.new_zeros(nb, 2 * nl, 2, ns)
+        for b, k in enumerate(per_video):
+            if k:
+                own = segments[b : b + 1, :k].reshape(1, k, 2, 2).transpose(1, 2)
+                prod = torch.baddbmm(bias[b : b + 1], frame[b : b + 1],
+                                     own.reshape(1, 2 * k, 2).transpose(1, 2))
+                proj[b, :, :, :k] = prod.reshape(2 * nl, 2, k)
+        proj = proj.reshape(nb, 2 * nl, 2 * ns)
     proj = proj.reshape(nb, nl, 2, 2, ns)
     p1, p2 = proj[:, :, 0, 0], proj[:, :, 0, 1]  # perpendicular distances / sigma
     t1, t2 = proj[:, :, 1, 0], proj[:, :, 1, 1]  # positions along the line, (B, N, S)
@@ -328,5 +346,12 @@ def _log_support(
         orient = dt2.square() * per_segment.unsqueeze(1)
     else:
         orient = dt2.pow(orientation_power) * per_segment.unsqueeze(1)
-    support = (overlap.mul_(orient).mul_(decay)).sum(-1) / (length + 1.0)
+    pairs = overlap.mul_(orient).mul_(decay)
+    if per_video is None or min(per_video) == ns:
+        total = pairs.sum(-1)
+    else:
+        # Each video summed over its own segments only: how ``sum`` rounds depends on
+        # the length it reduces, and this way it is the length the video has alone.
+        total = torch.stack([pairs[b, :, :k].sum(-1) for b, k in enumerate(per_video)])
+    support = total / (length + 1.0)
     return torch.log(support.add_(eps))

@@ -216,14 +216,14 @@ def texture_log_likelihood(
     ns = samples.shape[-2]
     # (B, n_bins, P * 4 * n_blocks), rows over the bins sum to 1
     obs = _histogram_planes(features, samples.reshape(nb, -1, ns, 2), bins)
-    ref = reference.to(obs.dtype)
-    if ref.dim() == 3:
-        ref = ref.unsqueeze(0)
+    # The reference in bin-major planes (B or 1, n_bins, 4 * nb), whatever its memory
+    # layout: the sums over the bins then round the same way for any reference.
+    ref = reference.to(obs.dtype).reshape(-1, 4 * n_blocks, n_bins).transpose(1, 2).contiguous()
     # KL(p || q) = sum p log p - sum p log q with p, q smoothed as in kl_divergence;
     # the first sum is per block, only the cross term needs the particles.
-    p = (ref + eps) / (ref.sum(-1, keepdim=True) + n_bins * eps)  # (B or 1, 4, nb, n_bins)
-    neg_entropy = (p * p.log()).sum(-1).reshape(-1, 1, 4 * n_blocks)
-    p_planes = p.reshape(-1, 4 * n_blocks, n_bins).transpose(1, 2).unsqueeze(2)
+    p = (ref + eps) / (ref.sum(1, keepdim=True) + n_bins * eps)
+    neg_entropy = (p * p.log()).sum(1).unsqueeze(1)  # (B or 1, 1, 4 * nb)
+    p_planes = p.unsqueeze(2)  # (B or 1, n_bins, 1, 4 * nb)
     log_q = torch.log(obs.add_(eps)).reshape(nb, n_bins, npart, 4 * n_blocks)
     cross = (log_q * p_planes).sum(1) - math.log(1.0 + n_bins * eps)  # (B, P, 4 * nb)
     kl = (neg_entropy - cross).clamp(min=0.0).reshape(nb, npart, 4, n_blocks)
