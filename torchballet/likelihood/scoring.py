@@ -39,9 +39,10 @@ __all__ = [
 
 
 #: Videos are scored together in passes of about this many particles: the pairs and
-#: histograms of a pass then stay in the cache (at B = 8, P = 512 one pass of all 4096
-#: particles cost about 1.3x four passes of 1024 per particle). It changes no number.
-PASS_PARTICLES = 2048
+#: histograms of a pass then stay in the cache (B = 8, P = 512, one thread: 10.3 ms per
+#: video in one pass of 4096 particles, 8.4 in passes of 2048, 6.5 in passes of 1024;
+#: at P = 64 all within 10%). It changes no number.
+PASS_PARTICLES = 1024
 
 
 class LikelihoodTerms(NamedTuple):
