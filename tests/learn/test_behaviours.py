@@ -357,3 +357,26 @@ def test_behaviour_segments_survive_save_load(exercise_model, tmp_path) -> None:
     model.save(tmp_path / "m.pt")
     back = MotionModel.load(tmp_path / "m.pt")
     assert back.behaviour_segments == model.behaviour_segments
+
+
+# ------------------------------------------------------------ tuning data
+def test_ballet_behaviour_clips_are_labelled() -> None:
+    from torchballet.evaluate.learning import BALLET_STYLES, ballet_behaviour_clips
+
+    clips = ballet_behaviour_clips(2, seed=5, fps=30.0)
+    again = ballet_behaviour_clips(2, seed=5, fps=30.0)
+    for bc, bc2 in zip(clips, again):
+        assert torch.equal(bc.clip.angles, bc2.clip.angles)  # same seed, same clip
+        t_n = bc.clip.n_frames
+        behs = bc.behaviours
+        assert behs[0][0] == 0 and behs[-1][1] == t_n
+        assert all(e0 == s1 for (_, e0, _), (s1, _, _) in zip(behs, behs[1:]))
+        assert all(a[2] != b[2] and a[2] in BALLET_STYLES for a, b in zip(behs, behs[1:]))
+        assert len(bc.windows) == len(behs) - 1
+        assert all(lo <= s <= hi for (lo, hi), (s, _, _) in zip(bc.windows, behs[1:]))
+        for arm in bc.clip.segments:  # the true primitives still cover the clip
+            assert arm[0][0] == 0 and arm[-1][1] == t_n
+            assert all(e0 == s1 for (_, e0, _), (s1, _, _) in zip(arm, arm[1:]))
+        # no jump at a join: the blend starts from the previous last frame
+        for s, _, _ in behs[1:]:
+            assert float((bc.clip.angles[s] - bc.clip.angles[s - 1]).abs().max()) < 0.1

@@ -48,6 +48,7 @@ __all__ = [
     "BEHAVIOUR_CONFIGS",
     "BehaviourClip",
     "ballet_behaviour_clips",
+    "behaviour_sweep",
     "eval_ballet_behaviours",
     "eval_synthetic",
     "eval_cmu05",
@@ -541,4 +542,76 @@ def eval_ballet_behaviours(
         out[name]["frame_accuracy"] = float(
             np.average([p[name]["frame_accuracy"] for p in peers], weights=frames)
         )
+    return out
+
+
+def behaviour_sweep(
+    settings: dict[str, dict[str, Any]],
+    *,
+    seeds: tuple[int, ...] = (1000, 1001, 1002, 1003),
+    n_clips: int = 8,
+    fps: float = 25.0,
+    stationary_seeds: tuple[int, ...] = (1000, 1001),
+) -> dict[str, Any]:
+    """Behaviour-level settings compared on the tuning data, the primitives learned once.
+
+    Every clip of :func:`ballet_behaviour_clips` is learned from itself with
+    ``behaviours=False``; then each setting (``BehaviourConfig`` fields over the
+    defaults) runs :func:`~torchballet.learn.behaviours.find_behaviours` on it,
+    as ``fit_clips`` would. Also per setting: on stationary synthetic ballet
+    (``synthetic_ballet(10, seed)``, learned together, one style per clip) how
+    many clips stay one behaviour.
+
+    Args:
+        settings: name -> ``BehaviourConfig`` keyword arguments.
+        seeds: seeds of :func:`ballet_behaviour_clips`.
+        n_clips: clips per seed.
+        fps: frame rate.
+        stationary_seeds: seeds of the stationary synthetic ballet.
+
+    Returns:
+        A plain dict: per setting pooled boundary scores, frame accuracy (per clip,
+        weighted by frames), boundaries found, stationary clips left whole.
+    """
+    from torchballet.learn.behaviours import find_behaviours
+
+    cases: list[tuple[torch.Tensor, list, int, BehaviourClip | None]] = []
+    for seed in seeds:
+        for styled in ballet_behaviour_clips(n_clips, seed=seed, fps=fps):
+            m = fit_clips([styled.clip], behaviours=False)
+            cases.append((styled.clip.angles, m.segments[:2], m.n_primitives, styled))
+    for seed in stationary_seeds:
+        clips = synthetic_ballet(10, fps=fps, seed=seed)
+        m = fit_clips(clips, behaviours=False)
+        for i, c in enumerate(clips):
+            cases.append((c.angles, m.segments[2 * i : 2 * i + 2], m.n_primitives, None))
+    out: dict[str, Any] = {"seeds": list(seeds), "stationary_seeds": list(stationary_seeds)}
+    for name, kw in settings.items():
+        cfg = BehaviourConfig(**kw)
+        scores, acc, frames, whole, n_stat, t_s = [], [], [], 0, 0, 0.0
+        for angles, segs, k, bc in cases:
+            t0 = time.perf_counter()
+            res = find_behaviours(angles, segs, k, fps, config=cfg)
+            t_s += time.perf_counter() - t0
+            if bc is None:
+                n_stat += 1
+                whole += len(res.segments) == 1
+                continue
+            t_n = bc.clip.n_frames
+            scores.append(
+                boundary_scores(
+                    boundaries_of(res.segments), boundaries_of(bc.behaviours), windows=bc.windows
+                )
+            )
+            truth = frame_labels(bc.behaviours, t_n)
+            acc.append(frame_accuracy([frame_labels(res.segments, t_n)], [truth]))
+            frames.append(t_n)
+        out[name] = {
+            "settings": kw,
+            "behaviours": pool_scores(scores),
+            "frame_accuracy": float(np.average(acc, weights=frames)),
+            "stationary_whole": whole,
+            "stationary_clips": n_stat,
+            "find_behaviours_s": t_s,
+        }
     return out
