@@ -346,7 +346,7 @@ def test_jump_prior_weights_jumped_particles_by_the_proposal_ratio(seed: int) ->
 
 
 def test_free_mode_switching_rates_and_velocity(seed: int) -> None:
-    cfg = MixtureConfig(free_enter=0.2, free_leave=0.5, free_velocity_std=0.0,
+    cfg = MixtureConfig(free_mode=True, free_enter=0.2, free_leave=0.5, free_velocity_std=0.0,
                         free_position_std=0.0, jump_fraction=0.0, relocate_fraction=0.0)
     dyn = MixtureDynamics(ramp_model(), cfg)
     g = torch.Generator().manual_seed(seed)

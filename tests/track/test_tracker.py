@@ -59,9 +59,9 @@ def rmse(a: torch.Tensor, b: torch.Tensor) -> float:
 
 def test_smoke_shapes() -> None:
     truth, _ = up_down_truth(20)
-    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64).track(
-        noisy(truth, 0.1, 0), truth[0]
-    )
+    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=64,
+                  mixture_config=MixtureConfig(free_mode=True))
+    res = res.track(noisy(truth, 0.1, 0), truth[0])
     assert isinstance(res, TrackResult)
     assert res.angles.shape == (1, 20, 2, 4)
     assert res.primitive_probs is not None and res.primitive_probs.shape == (1, 20, 2, 2)
@@ -432,9 +432,8 @@ def test_free_mode_probability_rises_off_model(seed: int) -> None:
     ramp = on[-1] + 0.06 * torch.arange(1, 31, dtype=torch.float32).view(30, 1, 1)
     truth = torch.cat([on, ramp])
     obs = noisy(truth, 0.03, seed)
-    res = Tracker(up_down_model(), AngleLikelihood(0.03), n_particles=256, seed=seed).track(
-        obs, truth[0]
-    )
+    res = Tracker(up_down_model(), AngleLikelihood(0.03), n_particles=256, seed=seed,
+                  mixture_config=MixtureConfig(free_mode=True)).track(obs, truth[0])
     assert res.free_probs is not None
     before = float(res.free_probs[0, 5:30].mean())
     after = float(res.free_probs[0, 40:].mean())
@@ -484,7 +483,7 @@ class _NoCorrection(MixtureDynamics):
 def test_gradient_refinement_keeps_the_posterior_unbiased(seed: int, steps: int) -> None:
     # Every arm free, prior x ~ N(0, 0.3^2) per joint, observation 0.5 with noise 0.2:
     # the exact posterior mean is 0.5 * 0.09 / (0.09 + 0.04).
-    cfg = MixtureConfig(free_enter=1.0, free_leave=0.0, free_velocity_std=0.3,
+    cfg = MixtureConfig(free_mode=True, free_enter=1.0, free_leave=0.0, free_velocity_std=0.3,
                         free_position_std=0.0, init_std=0.0, jump_fraction=0.0,
                         relocate_fraction=0.0, gradient_steps=steps)
     obs = torch.stack([torch.zeros(2, 4), torch.full((2, 4), 0.5)])
@@ -515,7 +514,7 @@ def test_no_init_angles_asks_the_likelihood() -> None:
 def _far_jump(sharp: float = 0.02) -> tuple[torch.Tensor, MixtureConfig, AngleLikelihood]:
     # Every arm free with a wide prior N(0, 0.5^2) per joint; the arm jumps 0.6 rad on
     # every joint and the likelihood is sharp: a 64-particle draw rarely lands near it.
-    cfg = MixtureConfig(free_enter=1.0, free_leave=0.0, free_velocity_std=0.5,
+    cfg = MixtureConfig(free_mode=True, free_enter=1.0, free_leave=0.0, free_velocity_std=0.5,
                         free_position_std=0.0, init_std=0.0, jump_fraction=0.0,
                         relocate_fraction=0.0)
     obs = torch.stack([torch.zeros(2, 4), torch.full((2, 4), 0.6)])
@@ -556,3 +555,11 @@ def test_anneal_config_is_checked() -> None:
         MixtureConfig(anneal_layers=-1)
     with pytest.raises(ConfigError, match="anneal"):
         MixtureConfig(anneal_survival=1.0)
+
+
+def test_default_mixture_has_no_free_mode() -> None:
+    # Chosen on the tuning world (docs/results/tracking.md): the free mode is opt-in.
+    truth, _ = up_down_truth(8)
+    res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=16).track(truth, truth[0])
+    assert res.free_probs is None and res.primitive_probs is not None
+    assert not MixtureConfig().free_mode and MixtureConfig.free_only().free_mode

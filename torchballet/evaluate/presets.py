@@ -116,7 +116,15 @@ register(
         "mixture_no_free",
         "mixture",
         mixture=MixtureConfig(free_mode=False),
-        description="the default before the free mode: jumps and relocation, no free mode",
+        description="no free mode, jumps and relocation (the default again since session 5)",
+    )
+)
+register(
+    TrackerPreset(
+        "mixture_free",
+        "mixture",
+        mixture=MixtureConfig(free_mode=True),
+        description="the mixture with the generic free mode (rates and noise from the model)",
     )
 )
 register(
@@ -236,23 +244,23 @@ register(
     TrackerPreset(
         "mixture_gradient",
         "mixture",
-        mixture=MixtureConfig(gradient_steps=2),
-        description="the default mixture with 2 clipped gradient steps on free arms' proposals",
+        mixture=MixtureConfig(free_mode=True, gradient_steps=2),
+        description="mixture_free with 2 clipped gradient steps on free arms' proposals",
     )
 )
 register(
     TrackerPreset(
         "mixture_image",
         "mixture",
-        mixture=MixtureConfig(image_jump_fraction=0.1),
-        description="the default mixture with 10% image-driven re-draws from the pose bank",
+        mixture=MixtureConfig(free_mode=True, image_jump_fraction=0.1),
+        description="mixture_free with 10% image-driven re-draws from the pose bank",
     )
 )
 register(
     TrackerPreset(
         "mixture_image_gradient",
         "mixture",
-        mixture=MixtureConfig(image_jump_fraction=0.1, gradient_steps=2),
+        mixture=MixtureConfig(free_mode=True, image_jump_fraction=0.1, gradient_steps=2),
         description="image-driven re-draws and gradient drift of free arms",
     )
 )
@@ -260,7 +268,7 @@ register(
     TrackerPreset(
         "mixture_anneal",
         "mixture",
-        mixture=MixtureConfig(anneal_layers=3),
-        description="the default mixture with 3 annealed search layers per frame (bodytrack's APF)",
+        mixture=MixtureConfig(free_mode=True, anneal_layers=3),
+        description="mixture_free with 3 annealed search layers per frame (bodytrack's APF)",
     )
 )

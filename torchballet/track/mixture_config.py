@@ -67,7 +67,11 @@ class MixtureConfig:
             probabilities and noise should come from training data
             (:func:`torchballet.learn.free_mode.estimate_free_mode` by cross-validation
             over training clips, applied with :meth:`with_free_mode`); the defaults
-            below are only a fallback for models without such estimates.
+            below are only a fallback for models without such estimates. Off by
+            default: on the tuning world (``studio``, 80 frames, P = 512, both views)
+            it raised the CMU error from 11.0% to 14.5% of the arm and the synthetic
+            one from 1.1% to 4.1%, and the held-out worlds agreed (13.7% against
+            16.4%); see ``docs/results/tracking.md``.
         free_enter: per-frame probability that an on-model arm turns free.
         free_leave: per-frame probability that a free arm returns to the model (it
             takes the primitive and phase of a mean-trajectory point near its pose).
@@ -122,7 +126,7 @@ class MixtureConfig:
     jump_fraction: float = 0.01
     relocate_fraction: float = 0.05
     jump_prior: float | None = None
-    free_mode: bool = True
+    free_mode: bool = False
     free_enter: float = 0.02
     free_leave: float = 0.1
     free_velocity_std: float = 0.05
@@ -149,7 +153,8 @@ class MixtureConfig:
     @classmethod
     def free_only(cls) -> MixtureConfig:
         """Every arm in the free mode: constant velocity with the model's learned noise."""
-        return cls(free_enter=1.0, free_leave=0.0, jump_fraction=0.0, relocate_fraction=0.0)
+        return cls(free_mode=True, free_enter=1.0, free_leave=0.0, jump_fraction=0.0,
+                   relocate_fraction=0.0)
 
     def with_free_mode(self, stats: FreeModeStats) -> MixtureConfig:
         """A copy whose free mode uses switching rates and noise estimated from data.
