@@ -5,8 +5,9 @@ on rendered 240 x 320 frames of the ``bench_tracker`` model, with its baseline i
 same run. Each timing runs in a fresh child process (so thread settings and the
 OpenMP wait policy are its own), best of ``--reps``. Sections (``--sections``):
 
-* ``profile``: where a step's time goes at P = 8 (nearly all of it does not scale
-  with P) and P = 512, B = 1, from cProfile's cumulative times.
+* ``profile``: where a step's time goes, ms per step and per video, at B = 1, 4 and 8
+  videos and P = 8 (nearly all of it does not scale with P) and P = 512 particles, from
+  cProfile's cumulative times.
 * ``threads``: B = 1, P = 512 at 1 and at all cores' torch threads, under OpenMP's
   default (spinning) wait and under ``OMP_WAIT_POLICY=PASSIVE``, on the machine as it
   is and with another process busy on one core (a Python spin loop started here);
@@ -15,9 +16,13 @@ OpenMP wait policy are its own), best of ``--reps``. Sections (``--sections``):
   ``MALLOC_TRIM_THRESHOLD_=65536`` (which ``track_many`` leaves out), alternating pairs.
 * ``batching``: B = 1 against B = 4 and 8 videos in one ``Tracker.track`` call, as
   video-frames per second in total (target 2x at B = 4, 3x at B = 8).
-* ``step``: the same step at P = 512 and at P = 8 (its cost that does not scale with P)
-  in this tree and in the tree of ``--old REV`` (``git archive``: the code before the
-  step was made cheaper), interleaved run by run.
+* ``step``: the same step at P = 512 and at P = 8 (its cost that does not scale with P),
+  B = 1, and at B = 4 and 8 (P = 512), in the tree of ``--new`` (a revision or a folder;
+  default: this working tree) and in the tree of ``--old REV`` (``git archive``: the code before the
+  likelihood's per-frame work was made cheaper), interleaved run by run for
+  ``--rounds`` rounds in alternating order; medians (and minima) of wall and CPU
+  milliseconds per step, video-frames per second and the B = 4, 8 throughput ratios
+  against B = 1 of each tree.
 * ``workers``: ``track_many`` on 4 videos with 1 worker against 2 workers (each with
   its default threads, ``cores // workers``), target 1.6x; cluster start-up timed apart.
 
@@ -25,6 +30,7 @@ Prints JSON::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_many.py --quick
     OMP_NUM_THREADS=1 python benchmarks/bench_many.py --sections threads step --old HEAD~3
+    OMP_NUM_THREADS=1 python benchmarks/bench_many.py --sections profile step --rounds 3
 """
 
 from __future__ import annotations
@@ -45,8 +51,8 @@ import torch
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-#: The tree before the step work of issue 15 (``--old`` default).
-OLD_REV = "HEAD"
+#: The tree before the likelihood's per-frame work of issue 15 (``--old`` default).
+OLD_REV = "6c2abd9"
 
 
 # --------------------------------------------------------------------------- child side
@@ -72,18 +78,20 @@ def child(spec: dict) -> dict:
     video = frames.unsqueeze(0).expand(b, -1, -1, -1, -1).contiguous() if b > 1 else frames
     tracker = Tracker(model, ImageLikelihood(body, cam), n_particles=p, seed=0)
     tracker.track(video[..., :3, :, :, :], init)  # warm-up
-    best = float("inf")
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        res = tracker.track(video, init)
-        best = min(best, time.perf_counter() - t0)
     n = int(frames.shape[0])
     if spec.get("profile"):
-        return profile_parts(tracker, video, init, n)
+        return profile_parts(tracker, video, init, n, b)
+    best = cpu = float("inf")
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = tracker.track(video, init)
+        best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     return {
         "fps": round(n / best, 2),
         "video_fps": round(b * n / best, 2),
         "ms_per_step": round(1000 * best / n, 2),
+        "cpu_ms_per_step": round(1000 * cpu / n, 2),
         "threads": torch.get_num_threads(),
         "checksum": round(float(res.angles.double().sum()), 6),
         "tree": str(Path(torchballet.__file__).parents[1]),
@@ -107,8 +115,14 @@ PARTS = (
 )
 
 
-def profile_parts(tracker: object, video: torch.Tensor, init: torch.Tensor, n: int) -> dict:
-    """Milliseconds per step in each part of :data:`PARTS` (cProfile cumulative times)."""
+def profile_parts(
+    tracker: object, video: torch.Tensor, init: torch.Tensor, n: int, b: int = 1
+) -> dict:
+    """Milliseconds per step in each part of :data:`PARTS` (cProfile cumulative times).
+
+    With ``b`` videos per step, ``per_video`` gives each part's milliseconds per step
+    divided by ``b``.
+    """
     import cProfile
     import pstats
 
@@ -128,7 +142,9 @@ def profile_parts(tracker: object, video: torch.Tensor, init: torch.Tensor, n: i
         out[label] = round(out.get(label, 0.0) + 1000 * ct / n, 2)
     named = sum(v for k, v in out.items() if k != "whole step")
     out["rest (tracker loop, Python)"] = round(out["whole step"] - named, 2)
-    return out
+    if b == 1:
+        return out
+    return {"per_step": out, "per_video": {k: round(v / b, 2) for k, v in out.items()}}
 
 
 # --------------------------------------------------------------------------- parent side
@@ -190,11 +206,16 @@ def section_threads(frames: str, reps: int, cores: int) -> dict:
     return out
 
 
-def section_profile(frames: str) -> dict:
-    out: dict[str, object] = {"note": "cProfile adds overhead to every call: shares, not speeds"}
-    for p in (8, 512):
-        spec = {"b": 1, "p": p, "threads": 1, "reps": 1, "frames": frames, "profile": True}
-        out[f"B1_P{p}_ms_per_step"] = run_child(spec)
+def section_profile(frames: str, tree: Path | None = None) -> dict:
+    out: dict[str, object] = {
+        "note": "cProfile adds overhead to every call: shares, not speeds",
+        "tree": str(tree or REPO),
+    }
+    for b in (1, 4, 8):
+        for p in (8, 512):
+            spec = {"b": b, "p": p, "threads": 1, "reps": 1, "frames": frames, "profile": True}
+            out[f"B{b}_P{p}_ms"] = run_child(spec, tree=tree)
+            out[f"B{b}_P{p}_load_1min"] = load()
     return out
 
 
@@ -228,36 +249,85 @@ def section_batching(frames: str, reps: int) -> dict:
     return out
 
 
-def section_step(frames: str, reps: int, old_rev: str) -> dict:
-    with tempfile.TemporaryDirectory(prefix="bench-many-old-") as tmp:
-        old = Path(tmp)
+@contextlib.contextmanager
+def archived_tree(rev: str) -> Iterator[tuple[Path, str]]:
+    """``torchballet`` of git revision ``rev`` in a temporary folder, and its short hash."""
+    with tempfile.TemporaryDirectory(prefix="bench-many-tree-") as tmp:
         archive = subprocess.run(
-            ["git", "-C", str(REPO), "archive", old_rev, "torchballet"],
+            ["git", "-C", str(REPO), "archive", rev, "torchballet"],
             capture_output=True, check=True,
         ).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         commit = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "--short", old_rev],
+            ["git", "-C", str(REPO), "rev-parse", "--short", rev],
             capture_output=True, text=True, check=True,
         ).stdout.strip()
-        out: dict[str, object] = {"old_rev": f"{old_rev} ({commit})"}
-        for p in (512, 8):
-            spec = {"b": 1, "p": p, "threads": 1, "reps": reps, "frames": frames}
-            new_r, old_r = [], []
-            for _ in range(2):  # interleaved, best of both rounds
-                old_r.append(run_child(spec, tree=old))
-                new_r.append(run_child(spec, tree=REPO))
-            o = min(old_r, key=lambda r: r["ms_per_step"])
-            n = min(new_r, key=lambda r: r["ms_per_step"])
-            out[f"P{p}"] = {
-                "old_ms_per_step": o["ms_per_step"],
-                "new_ms_per_step": n["ms_per_step"],
-                "old_fps": o["fps"],
-                "new_fps": n["fps"],
-                "speedup": round(o["ms_per_step"] / n["ms_per_step"], 2),
-                "same_numbers": o["checksum"] == n["checksum"],
+        yield Path(tmp), commit
+
+
+def _median(values: list[float]) -> float:
+    ordered = sorted(values)
+    mid = len(ordered) // 2
+    return ordered[mid] if len(ordered) % 2 else 0.5 * (ordered[mid - 1] + ordered[mid])
+
+
+#: (B, P) of the step section: the step at P = 512 and its fixed part (P = 8) alone,
+#: then batches of 4 and 8 videos.
+STEP_RUNS = ((1, 512), (1, 8), (4, 512), (8, 512))
+
+
+def section_step(frames: str, reps: int, old_rev: str, new_rev: str | None, rounds: int) -> dict:
+    with contextlib.ExitStack() as stack:
+        old, old_commit = stack.enter_context(archived_tree(old_rev))
+        trees = {"old": old}
+        out: dict[str, object] = {"old_rev": f"{old_rev} ({old_commit})"}
+        if new_rev is None:
+            trees["new"] = REPO
+            out["new_rev"] = "working tree"
+        elif Path(new_rev, "torchballet").is_dir():  # a prepared tree (e.g. old + one package)
+            trees["new"] = Path(new_rev).resolve()
+            out["new_rev"] = f"folder {trees['new']}"
+        else:
+            new, new_commit = stack.enter_context(archived_tree(new_rev))
+            trees["new"] = new
+            out["new_rev"] = f"{new_rev} ({new_commit})"
+        runs: dict[tuple[str, int, int], list[dict]] = {}
+        loads = []
+        for r in range(rounds):  # interleaved, alternating order: the machine's load drifts
+            for b, p in STEP_RUNS:
+                spec = {"b": b, "p": p, "threads": 1, "reps": reps, "frames": frames}
+                for name in ("old", "new") if r % 2 == 0 else ("new", "old"):
+                    runs.setdefault((name, b, p), []).append(run_child(spec, tree=trees[name]))
+                    loads.append(load())
+        for b, p in STEP_RUNS:
+            row: dict[str, object] = {}
+            for name in ("old", "new"):
+                rs = runs[(name, b, p)]
+                ms = [x["ms_per_step"] for x in rs]
+                row[f"{name}_ms_per_step_median"] = round(_median(ms), 2)
+                row[f"{name}_ms_per_step_min"] = round(min(x["ms_per_step"] for x in rs), 2)
+                row[f"{name}_cpu_ms_per_step_median"] = round(
+                    _median([x["cpu_ms_per_step"] for x in rs]), 2)
+                row[f"{name}_video_fps_median"] = round(_median([x["video_fps"] for x in rs]), 2)
+            row["speedup_median"] = round(
+                row["old_ms_per_step_median"] / row["new_ms_per_step_median"], 2)  # type: ignore[operator]
+            row["same_numbers"] = len({x["checksum"] for name in ("old", "new")
+                                       for x in runs[(name, b, p)]}) == 1
+            out[f"B{b}_P{p}"] = row
+        for name in ("old", "new"):
+            base = out["B1_P512"][f"{name}_video_fps_median"]  # type: ignore[index]
+            out[f"{name}_batching"] = {
+                f"B{b}_vs_B1": round(out[f"B{b}_P512"][f"{name}_video_fps_median"] / base, 2)  # type: ignore[index]
+                for b in (4, 8)
             }
-    out["target"] = "P512 new >= 2x old; P8 (the cost that does not scale with P) <= 3 ms"
+        out["rounds"] = rounds
+        out["load_1min"] = {
+            "min": min(loads), "median": round(_median(loads), 2), "max": max(loads)
+        }
+    out["target"] = (
+        "P512 new >= 2x old; P8 (the cost that does not scale with P) <= 3 ms; "
+        "B4 >= 2x, B8 >= 3x the video-frames/s of B1"
+    )
     return out
 
 
@@ -338,6 +408,12 @@ def main() -> None:
     ap.add_argument(
         "--old", default=OLD_REV, help="git revision of the old step (default %(default)s)"
     )
+    ap.add_argument(
+        "--new", default=None,
+        help="git revision, or a folder holding a torchballet package, of the new step "
+        "(default: the working tree)",
+    )
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the step section")
     args = ap.parse_args()
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
@@ -371,7 +447,13 @@ def main() -> None:
         fpath = str(Path(tmp) / "frames.pt")
         torch.save(frames, fpath)
         if "profile" in args.sections:
-            out["profile"] = section_profile(fpath)
+            with contextlib.ExitStack() as stack:
+                tree = None
+                if args.new is not None and Path(args.new, "torchballet").is_dir():
+                    tree = Path(args.new).resolve()
+                elif args.new is not None:
+                    tree = stack.enter_context(archived_tree(args.new))[0]
+                out["profile"] = section_profile(fpath, tree)
         if "threads" in args.sections:
             out["threads"] = section_threads(fpath, reps, cores)
         if "malloc" in args.sections:
@@ -379,7 +461,7 @@ def main() -> None:
         if "batching" in args.sections:
             out["batching"] = section_batching(fpath, reps)
         if "step" in args.sections:
-            out["step"] = section_step(fpath, reps, args.old)
+            out["step"] = section_step(fpath, reps, args.old, args.new, args.rounds)
     if "workers" in args.sections:
         out["workers"] = section_workers(
             4, 20 if args.quick else 60, 128 if args.quick else 512, 1 if args.quick else 2

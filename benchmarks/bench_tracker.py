@@ -19,6 +19,7 @@ import math
 import platform
 import random
 import time
+from typing import Literal
 
 import numpy as np
 import torch
@@ -39,7 +40,7 @@ def bench_model(k: int = 12, length: int = 20, seed: int = 0) -> MotionModel:
         a, b = torch.rand(2, 4, generator=g) * 2 - 1
         mean = a + (b - a) * (3 * t**2 - 2 * t**3)
         eye = torch.eye(4)
-        kind = "static" if i % 4 == 3 else "dynamic"
+        kind: Literal["static", "dynamic"] = "static" if i % 4 == 3 else "dynamic"
         if kind == "static":
             mean = a.unsqueeze(0)
         prims.append(

@@ -259,9 +259,11 @@ def ratio_texture_log_likelihood(
     )
     # One map per (video, limb), each read at its own limb's samples.
     grid = samples.transpose(1, 2).reshape(nb * N_LIMBS, 1, npart * n_blocks * ns, 2)
+    # (in place on the fresh buffer the first arithmetic makes; no backward needs it)
     if stride != 1:
-        grid = (grid - 0.5 * (stride - 1)) / stride
-    grid = grid * scale - 1.0
+        grid = (grid - 0.5 * (stride - 1)).div_(stride).mul_(scale).sub_(1.0)
+    else:
+        grid = (grid * scale).sub_(1.0)
     maps = log_ratio.to(grid.dtype).reshape(nb * N_LIMBS, 1, h, w)
     vals = F.grid_sample(maps, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
     block = vals.reshape(nb, N_LIMBS, npart, n_blocks, ns).mean(-1)

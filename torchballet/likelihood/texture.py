@@ -131,7 +131,7 @@ def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) 
     scale = torch.tensor(
         [2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=samples.dtype, device=samples.device
     )
-    grid = (samples.transpose(1, 2) * scale - 1.0).reshape(nb, 1, ns * m, 2)
+    grid = (samples.transpose(1, 2) * scale).sub_(1.0).reshape(nb, 1, ns * m, 2)
     vals = F.grid_sample(
         features.to(grid.dtype), grid, mode="bilinear", padding_mode="border", align_corners=True
     ).reshape(nb, nc, 1, ns * m)
@@ -141,7 +141,9 @@ def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) 
     # In place where no backward needs the overwritten value: large fresh buffers are
     # expensive to allocate (page faults), the arithmetic itself is cheap.
     u = (vals * bins).sub_(0.5).clamp_(0.0, bins - 1.0)
-    weight = (u - centres).abs().neg_().add_(1.0).clamp_(min=0.0)
+    weight = u - centres
+    weight = weight.abs() if weight.requires_grad else weight.abs_()  # abs' backward reads x
+    weight = weight.neg_().add_(1.0).clamp_(min=0.0)
     weight = weight.reshape(nb, nc, bins, ns, m)
     # Joint weight over all channels but the last, (B, bins^(C-1), ns, m).
     joint = weight[:, 0]
@@ -224,7 +226,9 @@ def texture_log_likelihood(
     p = (ref + eps) / (ref.sum(1, keepdim=True) + n_bins * eps)
     neg_entropy = (p * p.log()).sum(1).unsqueeze(1)  # (B or 1, 1, 4 * nb)
     p_planes = p.unsqueeze(2)  # (B or 1, n_bins, 1, 4 * nb)
-    log_q = torch.log(obs.add_(eps)).reshape(nb, n_bins, npart, 4 * n_blocks)
+    log_q = obs.add_(eps)
+    log_q = (log_q.log() if log_q.requires_grad else log_q.log_()).reshape(
+        nb, n_bins, npart, 4 * n_blocks)
     cross = (log_q * p_planes).sum(1) - math.log(1.0 + n_bins * eps)  # (B, P, 4 * nb)
     kl = (neg_entropy - cross).clamp(min=0.0).reshape(nb, npart, 4, n_blocks)
     return -weight * kl.sum(-1)
