@@ -328,10 +328,12 @@ BEHAVIOUR_CONFIGS: dict[str, BehaviourConfig] = {
 
 #: The styles of :func:`ballet_behaviour_clips`: one synthetic ballet dancer
 #: (:class:`~torchballet.data.synthetic.SyntheticBalletConfig` fields) per
-#: behaviour, and ``"solo"``: the arm (0 right, 1 left) that dances alone while the
-#: other holds the preparatory position. They differ in tempo, holds, which arm
-#: moves and how the arms go together (every pair at least one of: tempo 2x
-#: apart, another arm moving, arms together or not); all share the ballet grammar.
+#: behaviour; ``"solo"``: the arm (0 right, 1 left) that dances alone while the
+#: other holds the preparatory position; ``"shrink"``: ``(pose, f)``, every angle
+#: drawn to ``pose`` by the factor ``f`` (the arms dance small, low around the
+#: preparatory position or high around 3rd). They differ in tempo, holds, which
+#: arm moves, how the arms go together and where the arms are (every pair in at
+#: least one of these); all share the ballet grammar.
 BALLET_STYLES: dict[str, dict[str, Any]] = {
     "port_de_bras": {"copy_prob": 1.0},
     "adagio": {
@@ -351,6 +353,8 @@ BALLET_STYLES: dict[str, dict[str, Any]] = {
     "canon": {"copy_prob": 0.0},
     "right_solo": {"copy_prob": 1.0, "solo": 0},
     "left_solo": {"copy_prob": 1.0, "solo": 1},
+    "demi_bras": {"copy_prob": 1.0, "shrink": ("prep", 0.5)},
+    "en_haut": {"copy_prob": 1.0, "shrink": ("3rd", 0.5)},
 }
 
 
@@ -376,7 +380,7 @@ def ballet_behaviour_clips(
     seed: int = 1000,
     fps: float = 25.0,
     n_behaviours: tuple[int, int] = (4, 5),
-    n_moves: tuple[int, int] = (5, 9),
+    n_moves: tuple[int, int] = (3, 8),
     blend_s: float = 0.5,
     window_s: float = 1.0,
     noise_std: float = 0.01,
@@ -425,6 +429,7 @@ def ballet_behaviour_clips(
             style = [i for i in range(len(names)) if i != style][draw(0, len(names) - 2)]
             opts = dict(BALLET_STYLES[names[style]])
             solo = opts.pop("solo", None)
+            shrink = opts.pop("shrink", None)
             cfg = dataclasses.replace(SyntheticBalletConfig(**opts), start_pose=pose)
             sub = int(torch.randint(2**31 - 1, (), generator=g))
             c = synthetic_ballet(
@@ -433,6 +438,9 @@ def ballet_behaviour_clips(
             x = c.angles.double().clone()
             segs = [list(c.segments[0]), list(c.segments[1])]
             n = int(x.shape[0])
+            if shrink is not None:  # the arms dance small, near one pose
+                centre = STANDARD_POSES[shrink[0]].double()
+                x = centre + shrink[1] * (x - centre)
             if solo is not None:  # the other arm holds the preparatory position
                 still = 1 - solo
                 x[:, still] = STANDARD_POSES["prep"].double() + noise_std * torch.randn(

@@ -141,7 +141,7 @@ class BehaviourConfig:
 
     context_s: float = 1.0
     step_s: float = 0.1
-    min_s: float = 2.0
+    min_s: float = 3.0
     max_behaviours: int = 40
     max_points: int = 600
     penalty_c1: float = 2.0
@@ -149,7 +149,7 @@ class BehaviourConfig:
     features: tuple[str, ...] = ("motion", "primitives", "symmetry", "tempo")
     cluster: bool = True
     calibration: str = "longrun"
-    penalty_scale: float = 0.25
+    penalty_scale: float = 0.2
     block_s: float = 2.5
     n_shuffles: int = 19
     seed: int = 0

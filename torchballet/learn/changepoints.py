@@ -218,9 +218,10 @@ def longrun_variance(gram: torch.Tensor, block: int) -> float:
     the block length: what the scatter gain of a chance split grows with when
     neighbouring steps are correlated) is estimated from the differences of
     *neighbouring* blocks, ``block / 2 * median_j ||mu_j - mu_{j+1}||^2``: a change
-    point touches one difference, the median ignores it, so the contrasts between
+    point touches the differences of the block it falls in, and the median
+    ignores them while they are fewer than half, so the contrasts between
     behaviours do not enter (a difference-based estimator, as in the change-point
-    literature; the median instead of the mean for the few that straddle one).
+    literature).
 
     Args:
         gram: kernel matrix, shape :math:`(N, N)`.
@@ -236,19 +237,20 @@ def longrun_variance(gram: torch.Tensor, block: int) -> float:
     """
     g = gram.to(torch.float64)
     n = int(g.shape[0])
-    n_b = n // max(1, block)
+    b = max(1, int(block))
+    n_b = n // b
     if n_b < 2:
         return 0.0
     cum = torch.zeros(n + 1, n + 1, dtype=torch.float64)
     cum[1:, 1:] = g.cumsum(0).cumsum(1)
-    e = torch.arange(n_b + 1) * block  # block edges
+    a0 = torch.arange(n_b - 1) * b  # first block of every neighbouring pair
+    a1, b1 = a0 + b, a0 + 2 * b
 
     def box(r0: torch.Tensor, r1: torch.Tensor, c0: torch.Tensor, c1: torch.Tensor) -> torch.Tensor:
         return cum[r1, c1] - cum[r0, c1] - cum[r1, c0] + cum[r0, c0]
 
-    a0, a1, b1 = e[:-2], e[1:-1], e[2:]
-    d2 = (box(a0, a1, a0, a1) + box(a1, b1, a1, b1) - 2.0 * box(a0, a1, a1, b1)) / block**2
-    return float(block * d2.median() / 2.0)
+    d2 = (box(a0, a1, a0, a1) + box(a1, b1, a1, b1) - 2.0 * box(a0, a1, a1, b1)) / b**2
+    return float(b * d2.median() / 2.0)
 
 
 def _select(scatter: torch.Tensor, n: int, c1: float, c2: float, c: float) -> int:
