@@ -236,13 +236,17 @@ def test_one_model_per_video(seed):
         torch.testing.assert_close(batched[b], single[0], atol=1e-4, rtol=1e-5)
 
 
-@pytest.mark.parametrize(("n_particles", "chunk_size"), [(37, 4096), (400, 4096), (40, 16)])
-def test_batch_equals_alone_bitwise(seed, n_particles, chunk_size):
+@pytest.mark.parametrize(
+    ("n_particles", "chunk_size", "prune_sigmas"),
+    [(37, 4096, 8.0), (400, 4096, 8.0), (40, 16, 8.0), (37, 4096, None)],
+)
+def test_batch_equals_alone_bitwise(seed, n_particles, chunk_size, prune_sigmas):
     """A video's numbers in a batch are bitwise those it gets alone, frame after frame.
 
     The videos differ (poses, colours, walls), so their segment counts differ; 400
     particles score them in passes of two and one video (``PASS_PARTICLES`` = 1024), a
-    chunk size of 16 splits each video's particles into chunks.
+    chunk size of 16 splits each video's particles into chunks; without pruning every
+    segment of a video counts.
     """
     other = [(0.2, 0.3, 0.9), (0.3, 0.3, 0.95), (0.9, 0.2, 0.9), (0.8, 0.3, 0.8)]
     looks = [{}, {"colours": other, "wall": 0.6}, {"wall": 0.45, "noise": 0.04}]
@@ -254,7 +258,7 @@ def test_batch_equals_alone_bitwise(seed, n_particles, chunk_size):
               for _ in range(3)]
     weights = [torch.softmax(torch.randn(3, n_particles, 2, generator=g), dim=1)
                for _ in range(3)]
-    config = ImageLikelihoodConfig(chunk_size=chunk_size)
+    config = ImageLikelihoodConfig(chunk_size=chunk_size, prune_sigmas=prune_sigmas)
 
     def run(videos: slice) -> list[torch.Tensor]:
         lik = ImageLikelihood(BODY, CAM, config)

@@ -150,6 +150,7 @@ def edge_limbs(
     segments: torch.Tensor,
     weight: torch.Tensor,
     config: ImageLikelihoodConfig,
+    counts: list[int] | None = None,
 ) -> torch.Tensor:
     """Edge log-likelihood per limb :math:`(B, P, 4)` of projected limbs.
 
@@ -158,6 +159,7 @@ def edge_limbs(
         segments: the frames' line segments, :math:`(B, S, 4)`.
         weight: their weights, :math:`(B, S)`.
         config: the likelihood's configuration.
+        counts: each video's own segments among the ``S`` (read without pruning only).
     """
     c = config
     nb, npart = proj.boundaries.shape[:2]
@@ -167,7 +169,7 @@ def edge_limbs(
     logs = grouped_log_support(
         lines, segments, weight,
         sigma=c.spring_sigma, orientation_power=c.orientation_power,
-        eps=c.edge_eps, prune_sigmas=c.prune_sigmas,
+        eps=c.edge_eps, prune_sigmas=c.prune_sigmas, counts=counts,
     )  # (B, 4, 2P)
     edge = logs.reshape(nb, 4, npart, 2).sum(-1).transpose(1, 2)
     if c.edge_weight != 1.0:
@@ -285,7 +287,10 @@ def _limb_terms_chunk(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     c = config
     proj = project_poses(angles, body, camera, c, radius_scale)
-    edge = edge_limbs(proj, obs.segments.segments, obs.segment_weight, c)
+    counts = None  # (with pruning, each video's kept segments are counted anyway)
+    if c.prune_sigmas is None and obs.batch_size > 1:
+        counts = obs.segments.mask.sum(-1).clamp(min=1).tolist()
+    edge = edge_limbs(proj, obs.segments.segments, obs.segment_weight, c, counts)
     texture = torch.zeros_like(edge)
     if c.uses_ratio:
         assert obs.log_ratio is not None

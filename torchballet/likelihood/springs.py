@@ -230,6 +230,7 @@ def grouped_log_support(
     orientation_power: int = 2,
     eps: float = 1e-2,
     prune_sigmas: float | None = 8.0,
+    counts: list[int] | None = None,
 ) -> torch.Tensor:
     """:func:`line_log_support` of ``G`` groups of lines, each pruned on its own.
 
@@ -246,6 +247,9 @@ def grouped_log_support(
         orientation_power: ``k`` in ``cos^(2k)``.
         eps: support floor.
         prune_sigmas: pruning distance in units of ``sigma``; ``None`` keeps all.
+        counts: without pruning, how many of the ``S`` segments are each video's own
+            (the rest pad it to the batch's most); each video is then summed over its
+            own, as alone. ``None``: all ``S``.
 
     Returns:
         log support with shape :math:`(B, G, N)`.
@@ -277,7 +281,7 @@ def grouped_log_support(
             order = torch.argsort((~near).to(torch.int8), dim=2, stable=True)
     out = []
     for g in range(ng):  # a few groups (limbs); the particles stay batched
-        seg_g, factor_g, per_video = segments, per_segment, None
+        seg_g, factor_g, per_video = segments, per_segment, counts
         if near is not None:
             count = max(kept[g])
             if count == 0:
