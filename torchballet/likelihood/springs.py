@@ -280,22 +280,26 @@ def grouped_log_support(
             kept = near.sum(-1).T.tolist()  # (G, B) segments kept per group and video
             order = torch.argsort((~near).to(torch.int8), dim=2, stable=True)
     out = []
+    # per group: the lines' frames, offsets and lengths, and (pruned) the segments'
+    # factors with the pruning applied, as views made once
+    frames, offsets, lengths = frame.unbind(1), offset.unbind(1), length.unbind(1)
+    factors = None if near is None else (per_segment.unsqueeze(1) * near).unbind(1)
     for g in range(ng):  # a few groups (limbs); the particles stay batched
         seg_g, factor_g, per_video = segments, per_segment, counts
-        if near is not None:
+        if near is not None and factors is not None:
             count = max(kept[g])
             if count == 0:
                 # No segment near any line: the floor, still attached to the graph.
                 out.append(lines[:, g].sum(dim=(-1, -2)) * 0.0 + math.log(eps))
                 continue
             idx = order[:, g, :count]
-            seg_g = torch.gather(segments, 1, idx[..., None].expand(-1, -1, 4))
-            factor_g = torch.gather(per_segment, 1, idx) * torch.gather(near[:, g], 1, idx)
+            seg_g = torch.gather(segments, 1, idx.unsqueeze(-1).expand(-1, -1, 4))
+            factor_g = torch.gather(factors[g], 1, idx)
             per_video = kept[g]
         out.append(
             _log_support(
-                frame[:, g], offset[:, g], length[:, g], seg_g, factor_g,
-                orientation_power, eps, per_video,
+                frames[g], offsets[g], lengths[g], seg_g, factor_g, orientation_power, eps,
+                per_video,
             )
         )
     return torch.stack(out, dim=1)
