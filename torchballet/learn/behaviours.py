@@ -52,9 +52,12 @@ while a lower quantile, or shuffles inside the behaviours found, over-segment);
 a permutation test of each pair of neighbouring segments and a top-down
 (E-divisive-like) split test (too little power on stretches of a few blocks);
 an MDL code of the primitive events per segment (found almost no boundary); the
-mean pose as a feature (the ballet styles share their poses; it dilutes the
-kernel); a block length from the clip's primitive durations (no better than
-seconds, and undefined where the primitives are whole activities).
+mean pose as a feature (slightly worse); a block length from the clip's primitive
+durations (no better than seconds, and meaningless where the primitives are whole
+activities); re-estimating the long-run variance inside the behaviours found (no
+gain; the toy clips over-segmented). Known weak spot: behaviours shorter than
+about four blocks (10 s), where many block pairs straddle a change and the
+estimate comes out too large, so boundaries are missed.
 """
 
 from __future__ import annotations
