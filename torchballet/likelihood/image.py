@@ -16,6 +16,9 @@ once (:mod:`~torchballet.likelihood.scoring`; seed paper, sections 3.2-3.3): per
 ``log P = edge + texture``, blended by the distortion factor, summed over the four
 limbs (the limbs' measurements multiply).
 
+A batch of ``B`` videos goes through every step at once, and each video's numbers are
+bitwise those it gets alone (what it learns, its observation, its particles' scores).
+
 Texture terms (``ImageLikelihoodConfig.texture_model``): ``"ratio"``, the
 foreground-versus-background log-likelihood ratio of the limb's block samples;
 ``"kl"``, the paper's ``-lambda sum KL`` to the block histograms of the first frame;
