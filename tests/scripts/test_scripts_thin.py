@@ -14,7 +14,7 @@ import pytest
 _DIR = Path(__file__).resolve().parents[2] / "scripts"
 #: The scripts checked here (others join the list once they are shells too).
 NAMES = ("eval_cmu_video", "eval_learn", "eval_track", "eval_worlds", "study_likelihood_peak",
-         "study_words", "eval_segmentation")
+         "study_words", "eval_segmentation", "study_behaviours")
 SCRIPTS = [_DIR / f"{n}.py" for n in NAMES]
 
 
