@@ -7,7 +7,8 @@ OpenMP wait policy are its own), best of ``--reps``. Sections (``--sections``):
 
 * ``profile``: where a step's time goes, ms per step and per video, at B = 1, 4 and 8
   videos and P = 8 (nearly all of it does not scale with P) and P = 512 particles, from
-  cProfile's cumulative times.
+  cProfile's cumulative times, in the trees of ``--old`` and ``--new`` (see ``step``)
+  interleaved for ``--rounds`` rounds, medians.
 * ``threads``: B = 1, P = 512 at 1 and at all cores' torch threads, under OpenMP's
   default (spinning) wait and under ``OMP_WAIT_POLICY=PASSIVE``, on the machine as it
   is and with another process busy on one core (a Python spin loop started here);
@@ -206,16 +207,37 @@ def section_threads(frames: str, reps: int, cores: int) -> dict:
     return out
 
 
-def section_profile(frames: str, tree: Path | None = None) -> dict:
+def section_profile(frames: str, trees: dict[str, tuple[Path, str]], rounds: int) -> dict:
+    """cProfile's parts per step of each tree at B = 1, 4, 8 x P = 8, 512.
+
+    The trees run interleaved, ``rounds`` times in alternating order; each part is the
+    median over the rounds of its milliseconds per step divided by B (per video).
+    """
     out: dict[str, object] = {
-        "note": "cProfile adds overhead to every call: shares, not speeds",
-        "tree": str(tree or REPO),
+        "note": "cProfile adds overhead to every call: shares, not speeds; ms per step per video",
+        "trees": {name: label for name, (_t, label) in trees.items()},
+        "rounds": rounds,
     }
-    for b in (1, 4, 8):
-        for p in (8, 512):
-            spec = {"b": b, "p": p, "threads": 1, "reps": 1, "frames": frames, "profile": True}
-            out[f"B{b}_P{p}_ms"] = run_child(spec, tree=tree)
-            out[f"B{b}_P{p}_load_1min"] = load()
+    names = list(trees)
+    runs: dict[tuple[str, int, int], list[dict[str, float]]] = {}
+    loads = []
+    for r in range(rounds):
+        for b in (1, 4, 8):
+            for p in (8, 512):
+                spec = {"b": b, "p": p, "threads": 1, "reps": 1, "frames": frames, "profile": True}
+                for name in names if r % 2 == 0 else names[::-1]:
+                    res = run_child(spec, tree=trees[name][0])
+                    runs.setdefault((name, b, p), []).append(res.get("per_video", res))
+                    loads.append(load())
+    for name in names:
+        out[name] = {
+            f"B{b}_P{p}": {
+                part: round(_median([x[part] for x in runs[(name, b, p)]]), 2)
+                for part in runs[(name, b, p)][0]
+            }
+            for b in (1, 4, 8) for p in (8, 512)
+        }
+    out["load_1min"] = {"min": min(loads), "median": round(_median(loads), 2), "max": max(loads)}
     return out
 
 
@@ -265,6 +287,18 @@ def archived_tree(rev: str) -> Iterator[tuple[Path, str]]:
         yield Path(tmp), commit
 
 
+@contextlib.contextmanager
+def resolved_tree(spec: str | None) -> Iterator[tuple[Path, str]]:
+    """The tree of ``--old`` / ``--new``: the working tree, a prepared folder or a revision."""
+    if spec is None:
+        yield REPO, "working tree"
+    elif Path(spec, "torchballet").is_dir():
+        yield Path(spec).resolve(), f"folder {Path(spec).resolve()}"
+    else:
+        with archived_tree(spec) as (tree, commit):
+            yield tree, f"{spec} ({commit})"
+
+
 def _median(values: list[float]) -> float:
     ordered = sorted(values)
     mid = len(ordered) // 2
@@ -276,54 +310,43 @@ def _median(values: list[float]) -> float:
 STEP_RUNS = ((1, 512), (1, 8), (4, 512), (8, 512))
 
 
-def section_step(frames: str, reps: int, old_rev: str, new_rev: str | None, rounds: int) -> dict:
-    with contextlib.ExitStack() as stack:
-        old, old_commit = stack.enter_context(archived_tree(old_rev))
-        trees = {"old": old}
-        out: dict[str, object] = {"old_rev": f"{old_rev} ({old_commit})"}
-        if new_rev is None:
-            trees["new"] = REPO
-            out["new_rev"] = "working tree"
-        elif Path(new_rev, "torchballet").is_dir():  # a prepared tree (e.g. old + one package)
-            trees["new"] = Path(new_rev).resolve()
-            out["new_rev"] = f"folder {trees['new']}"
-        else:
-            new, new_commit = stack.enter_context(archived_tree(new_rev))
-            trees["new"] = new
-            out["new_rev"] = f"{new_rev} ({new_commit})"
-        runs: dict[tuple[str, int, int], list[dict]] = {}
-        loads = []
-        for r in range(rounds):  # interleaved, alternating order: the machine's load drifts
-            for b, p in STEP_RUNS:
-                spec = {"b": b, "p": p, "threads": 1, "reps": reps, "frames": frames}
-                for name in ("old", "new") if r % 2 == 0 else ("new", "old"):
-                    runs.setdefault((name, b, p), []).append(run_child(spec, tree=trees[name]))
-                    loads.append(load())
+def section_step(
+    frames: str, reps: int, trees: dict[str, tuple[Path, str]], rounds: int
+) -> dict:
+    out: dict[str, object] = {"old_rev": trees["old"][1], "new_rev": trees["new"][1]}
+    runs: dict[tuple[str, int, int], list[dict]] = {}
+    loads = []
+    for r in range(rounds):  # interleaved, alternating order: the machine's load drifts
         for b, p in STEP_RUNS:
-            row: dict[str, object] = {}
-            for name in ("old", "new"):
-                rs = runs[(name, b, p)]
-                ms = [x["ms_per_step"] for x in rs]
-                row[f"{name}_ms_per_step_median"] = round(_median(ms), 2)
-                row[f"{name}_ms_per_step_min"] = round(min(x["ms_per_step"] for x in rs), 2)
-                row[f"{name}_cpu_ms_per_step_median"] = round(
-                    _median([x["cpu_ms_per_step"] for x in rs]), 2)
-                row[f"{name}_video_fps_median"] = round(_median([x["video_fps"] for x in rs]), 2)
-            row["speedup_median"] = round(
-                row["old_ms_per_step_median"] / row["new_ms_per_step_median"], 2)  # type: ignore[operator]
-            row["same_numbers"] = len({x["checksum"] for name in ("old", "new")
-                                       for x in runs[(name, b, p)]}) == 1
-            out[f"B{b}_P{p}"] = row
+            spec = {"b": b, "p": p, "threads": 1, "reps": reps, "frames": frames}
+            for name in ("old", "new") if r % 2 == 0 else ("new", "old"):
+                runs.setdefault((name, b, p), []).append(run_child(spec, tree=trees[name][0]))
+                loads.append(load())
+    for b, p in STEP_RUNS:
+        row: dict[str, object] = {}
         for name in ("old", "new"):
-            base = out["B1_P512"][f"{name}_video_fps_median"]  # type: ignore[index]
-            out[f"{name}_batching"] = {
-                f"B{b}_vs_B1": round(out[f"B{b}_P512"][f"{name}_video_fps_median"] / base, 2)  # type: ignore[index]
-                for b in (4, 8)
-            }
-        out["rounds"] = rounds
-        out["load_1min"] = {
-            "min": min(loads), "median": round(_median(loads), 2), "max": max(loads)
+            rs = runs[(name, b, p)]
+            ms = [x["ms_per_step"] for x in rs]
+            row[f"{name}_ms_per_step_median"] = round(_median(ms), 2)
+            row[f"{name}_ms_per_step_min"] = round(min(x["ms_per_step"] for x in rs), 2)
+            row[f"{name}_cpu_ms_per_step_median"] = round(
+                _median([x["cpu_ms_per_step"] for x in rs]), 2)
+            row[f"{name}_video_fps_median"] = round(_median([x["video_fps"] for x in rs]), 2)
+        row["speedup_median"] = round(
+            row["old_ms_per_step_median"] / row["new_ms_per_step_median"], 2)  # type: ignore[operator]
+        row["same_numbers"] = len({x["checksum"] for name in ("old", "new")
+                                   for x in runs[(name, b, p)]}) == 1
+        out[f"B{b}_P{p}"] = row
+    for name in ("old", "new"):
+        base = out["B1_P512"][f"{name}_video_fps_median"]  # type: ignore[index]
+        out[f"{name}_batching"] = {
+            f"B{b}_vs_B1": round(out[f"B{b}_P512"][f"{name}_video_fps_median"] / base, 2)  # type: ignore[index]
+            for b in (4, 8)
         }
+    out["rounds"] = rounds
+    out["load_1min"] = {
+        "min": min(loads), "median": round(_median(loads), 2), "max": max(loads)
+    }
     out["target"] = (
         "P512 new >= 2x old; P8 (the cost that does not scale with P) <= 3 ms; "
         "B4 >= 2x, B8 >= 3x the video-frames/s of B1"
@@ -443,17 +466,16 @@ def main() -> None:
     model = bench_model()
     body = ArmBody()
     frames = render_video(truth_angles(model, n_frames), body, Camera.fit_to_image(body, 240, 320))
-    with tempfile.TemporaryDirectory(prefix="bench-many-frames-") as tmp:
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-many-frames-"))
         fpath = str(Path(tmp) / "frames.pt")
         torch.save(frames, fpath)
+        trees = {} if not {"profile", "step"} & set(args.sections) else {
+            "old": stack.enter_context(resolved_tree(args.old)),
+            "new": stack.enter_context(resolved_tree(args.new)),
+        }
         if "profile" in args.sections:
-            with contextlib.ExitStack() as stack:
-                tree = None
-                if args.new is not None and Path(args.new, "torchballet").is_dir():
-                    tree = Path(args.new).resolve()
-                elif args.new is not None:
-                    tree = stack.enter_context(archived_tree(args.new))[0]
-                out["profile"] = section_profile(fpath, tree)
+            out["profile"] = section_profile(fpath, trees, args.rounds)
         if "threads" in args.sections:
             out["threads"] = section_threads(fpath, reps, cores)
         if "malloc" in args.sections:
@@ -461,7 +483,7 @@ def main() -> None:
         if "batching" in args.sections:
             out["batching"] = section_batching(fpath, reps)
         if "step" in args.sections:
-            out["step"] = section_step(fpath, reps, args.old, args.new, args.rounds)
+            out["step"] = section_step(fpath, reps, trees, args.rounds)
     if "workers" in args.sections:
         out["workers"] = section_workers(
             4, 20 if args.quick else 60, 128 if args.quick else 512, 1 if args.quick else 2
