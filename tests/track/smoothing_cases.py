@@ -6,27 +6,17 @@ import math
 
 import torch
 
-from torchballet.learn.model import MotionModel, Primitive
+from tests.toy_models import up_down_model as toy_up_down_model
+from torchballet.learn.model import MotionModel
 from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track import ConstantVelocityConfig, ConstantVelocityDynamics, Tracker
 
-L = 15
 FPS = 25.0
 CV = ConstantVelocityConfig(position_std=0.05, velocity_std=0.02)
 
 
 def up_down_model() -> MotionModel:
-    t = torch.linspace(0, 1, L).unsqueeze(1)
-    up = torch.cat([0.8 * t, -0.6 * t, 0.4 * t, 1.2 * t], dim=1)
-    down = up.flip(0)
-    eye = torch.eye(4)
-    prims = [
-        Primitive("up", "dynamic", up, eye, up[1] - up[0], 0.01 * eye, float(L), 1.0, 0.1),
-        Primitive("down", "dynamic", down, eye, down[1] - down[0], 0.01 * eye, float(L), 1.0, 0.1),
-    ]
-    return MotionModel(
-        prims, torch.tensor([[0.0, 1.0], [1.0, 0.0]]), torch.tensor([0.5, 0.5]), fps=FPS
-    )
+    return toy_up_down_model(FPS)
 
 
 def smooth_truth(n_frames: int, seed: int) -> torch.Tensor:

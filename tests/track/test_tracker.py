@@ -7,6 +7,7 @@ from typing import Any, NamedTuple
 import pytest
 import torch
 
+from tests.toy_models import L, up_down_model
 from torchballet.body import ArmBody, Camera, keypoints_2d
 from torchballet.errors import ConfigError, ShapeError, TorchballetError, ValueRangeError
 from torchballet.learn.model import MotionModel, Primitive
@@ -14,22 +15,6 @@ from torchballet.likelihood.angles import AngleLikelihood
 from torchballet.track.contracts import DynamicsModel, MeasurementModel
 from torchballet.track.mixture import MixtureConfig, MixtureDynamics
 from torchballet.track.tracker import Tracker, TrackResult, segments_from_probs
-
-L = 15  # frames per primitive
-
-
-def up_down_model() -> MotionModel:
-    t = torch.linspace(0, 1, L).unsqueeze(1)
-    up = torch.cat([0.8 * t, -0.6 * t, 0.4 * t, 1.2 * t], dim=1)
-    down = up.flip(0)
-    eye = torch.eye(4)
-    prims = [
-        Primitive("up", "dynamic", up, eye, up[1] - up[0], 0.01 * eye, float(L), 1.0, 0.1),
-        Primitive("down", "dynamic", down, eye, down[1] - down[0], 0.01 * eye, float(L), 1.0, 0.1),
-    ]
-    return MotionModel(
-        prims, torch.tensor([[0.0, 1.0], [1.0, 0.0]]), torch.tensor([0.5, 0.5]), fps=30.0
-    )
 
 
 def up_down_truth(n_frames: int, offset: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
