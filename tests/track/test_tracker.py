@@ -548,3 +548,8 @@ def test_default_mixture_has_no_free_mode() -> None:
     res = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=16).track(truth, truth[0])
     assert res.free_probs is None and res.primitive_probs is not None
     assert not MixtureConfig().free_mode and MixtureConfig.free_only().free_mode
+
+
+def test_mocap_preset_keeps_the_free_mode() -> None:
+    # torchballet clean and the smoothing study were measured with it on.
+    assert MixtureConfig.for_mocap().free_mode

@@ -181,13 +181,16 @@ class MixtureConfig:
         Real dance instances deviate from the learned means and move fast for 30 fps
         (0.16-0.25 rad per joint and frame at the 90th percentile), so: no pull
         towards the mean trajectory, 30% of particle-arms random-walking 0.2 rad per
-        frame, 10% relocated each frame, 3% jumps. Chosen on CMU 05_07 only (see
-        ``scripts/eval_track.py --skip-video``; 05_08 and 86_01 are held out).
+        frame, 10% relocated each frame, 3% jumps, and the free mode (with the model's
+        rates) on, as it was when ``torchballet clean`` and the smoothing study were
+        measured. Chosen on CMU 05_07 only (see ``scripts/eval_track.py --skip-video``;
+        05_08 and 86_01 are held out).
 
         Returns:
             the preset.
         """
         return cls(
+            free_mode=True,
             pull=0.0,
             min_noise_std=0.05,
             speed_walk_std=0.05,
