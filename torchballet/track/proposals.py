@@ -17,7 +17,9 @@ import torch
 from torchballet.track import generators as G
 from torchballet.track._tables import rows
 from torchballet.track.contracts import FrameScore
+from torchballet.track.filter import gather_particles
 from torchballet.track.generators import Generators
+from torchballet.track.resampling import systematic
 
 if TYPE_CHECKING:
     from torchballet.track.mixture import MixtureDynamics, MixtureState
@@ -203,9 +205,6 @@ def anneal(
     annealed particle filter this is a search, not an exact sampler: the frame's
     posterior comes out sharper than Bayes' rule would make it.
     """
-    from torchballet.track.filter import gather_particles
-    from torchballet.track.resampling import systematic
-
     c = dyn.config
     b, p, a = state.primitive.shape
     j = state.angles.shape[-1]
