@@ -166,7 +166,8 @@ class Baseline:
 
 CONFIGS = {
     # the paper's terms: KL texture to the first frame, unweighted edges, body-model widths
-    "old": ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False),
+    "old": ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False,
+                                 hand_weight=0.0),
     # the defaults: background model, log-ratio texture, contrast-weighted edges, fitted widths
     "new": ImageLikelihoodConfig(),
 }

@@ -59,7 +59,8 @@ TUNING_VARIANTS = {
 
 _NEW = ImageLikelihoodConfig()
 CONFIGS: dict[str, ImageLikelihoodConfig] = {
-    "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False),
+    "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False,
+                   hand_weight=0.0),
     "new": _NEW,
     "new_kl_texture": replace(_NEW, texture_model="kl"),
     "new_ratio_texture": replace(_NEW, texture_model="ratio", ratio_weight=1.0),
@@ -210,7 +211,8 @@ def real_video_diagnostic(path: str, png: str, later: int, n_frames: int) -> dic
     }
 
 
-OLD_LIKELIHOOD = {"texture_model": "kl", "edge_contrast": False, "fit_widths": False}
+OLD_LIKELIHOOD = {"texture_model": "kl", "edge_contrast": False, "fit_widths": False,
+                  "hand_weight": 0.0}
 
 
 def tracking_check(args: argparse.Namespace) -> dict[str, object]:

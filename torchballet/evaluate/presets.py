@@ -129,6 +129,22 @@ register(
 )
 register(
     TrackerPreset(
+        "mixture_no_hands",
+        "mixture",
+        likelihood={"hand_weight": 0.0},
+        description="the mixture without the hands' colour term (the default before session 6)",
+    )
+)
+register(
+    TrackerPreset(
+        "constant_velocity_no_hands",
+        "constant_velocity",
+        likelihood={"hand_weight": 0.0},
+        description="constant velocity without the hands' colour term",
+    )
+)
+register(
+    TrackerPreset(
         "mixture_no_distortion",
         "mixture",
         likelihood={"distortion": False},

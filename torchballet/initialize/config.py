@@ -10,7 +10,8 @@ from torchballet.likelihood.config import ImageLikelihoodConfig
 
 __all__ = ["InitConfig"]
 
-_EDGE_ONLY = ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False)
+_EDGE_ONLY = ImageLikelihoodConfig(texture_model="kl", edge_contrast=False, fit_widths=False,
+                                   hand_weight=0.0)
 
 
 @dataclass(frozen=True)

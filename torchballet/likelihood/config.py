@@ -106,6 +106,18 @@ class ImageLikelihoodConfig:
             the known pose; the model lines then sit on the video's own silhouette.
         width_scales: the candidate factors.
         width_prior: standard deviation of the log factor's prior (centred on 1).
+        hand_weight: weight of the hands' colour term
+            (:mod:`~torchballet.likelihood.hands`): each arm's hand disc scored by the
+            log ratio of the hands' colour (learned on the first frame) to the
+            background; 0 disables. The default 2.0 was chosen on the tuning world
+            (``studio``, frontal, 60 frames, the 8 CMU trials: 9.3% of the arm without,
+            7.6 / 5.8 / 5.5% at 1 / 2 / 3); see ``docs/results/tracking.md``.
+        hand_clip: soft bound of each hand's mean log ratio.
+        hand_reach: hand lengths from the wrist to the scored disc's centre.
+        hand_radius: the disc's radius in hand lengths.
+        hand_max_overlap: a video whose hands' raw colour histogram overlaps a
+            forearm's or the background's by more than this (Bhattacharyya
+            coefficient) gets no hand term (hands not drawn, or dressed as the arms).
     """
 
     canny_low: float = 0.08
@@ -156,6 +168,11 @@ class ImageLikelihoodConfig:
     fit_widths: bool = True
     width_scales: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8)
     width_prior: float = 0.3
+    hand_weight: float = 2.0
+    hand_clip: float = 2.0
+    hand_reach: float = 0.45
+    hand_radius: float = 0.3
+    hand_max_overlap: float = 0.8
 
     def __post_init__(self) -> None:
         positive = {
@@ -167,6 +184,8 @@ class ImageLikelihoodConfig:
             "bg_std_floor": self.bg_std_floor,
             "ratio_clip": self.ratio_clip,
             "edge_contrast_offset": self.edge_contrast_offset,
+            "hand_clip": self.hand_clip,
+            "hand_radius": self.hand_radius,
         }
         for name, value in positive.items():
             if not value > 0:
@@ -230,6 +249,11 @@ class ImageLikelihoodConfig:
                 f"ImageLikelihoodConfig.bg_inpaint_weight must be in [0, 1), got "
                 f"{self.bg_inpaint_weight}"
             )
+        if self.hand_weight < 0 or self.hand_reach < 0 or not 0 < self.hand_max_overlap <= 1:
+            raise ConfigError(
+                f"need hand_weight >= 0, hand_reach >= 0 and 0 < hand_max_overlap <= 1, got "
+                f"{self.hand_weight}, {self.hand_reach}, {self.hand_max_overlap}"
+            )
         if not self.width_scales or min(self.width_scales) <= 0 or not self.width_prior > 0:
             raise ConfigError(
                 f"width_scales must be positive factors and width_prior > 0, got "
@@ -239,7 +263,12 @@ class ImageLikelihoodConfig:
     @property
     def needs_background(self) -> bool:
         """Whether :meth:`ImageLikelihood.prepare` reads the background model."""
-        return self.uses_ratio or self.edge_contrast
+        return self.uses_ratio or self.edge_contrast or self.uses_hands
+
+    @property
+    def uses_hands(self) -> bool:
+        """Whether the likelihood includes the hands' colour term."""
+        return self.hand_weight > 0
 
     @property
     def uses_ratio(self) -> bool:

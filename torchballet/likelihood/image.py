@@ -40,12 +40,20 @@ from torchballet.likelihood.appearance import (
     TorsoBox,
     first_frame_models,
     fit_widths,
+    limb_regions,
     update_models,
 )
 from torchballet.likelihood.background import BackgroundModel, reduce_frames
 from torchballet.likelihood.config import TEXTURE_MODELS, ImageLikelihoodConfig
 from torchballet.likelihood.distortion import apply_distortion
 from torchballet.likelihood.foreground import AppearanceModel, foreground_probability
+from torchballet.likelihood.hands import (
+    HandModel,
+    fit_hands,
+    hand_centres,
+    hand_log_likelihood,
+    hand_samples,
+)
 from torchballet.likelihood.observation import (
     Observation,
     appearance_maps,
@@ -95,6 +103,9 @@ class ImageLikelihood(MeasurementModel):
             :math:`(B, 4, n_blocks, bins^3)`, fixed after :meth:`initialize`.
         radius_scale_: each video's factor on the four limbs' radii, :math:`(B, 4)`
             (ones unless ``fit_widths``).
+        hands_: the hands' colour model
+            (:class:`~torchballet.likelihood.hands.HandModel`, ``None`` unless
+            ``hand_weight > 0``), fixed after :meth:`initialize`.
 
     Example:
         >>> body = ArmBody()
@@ -118,6 +129,7 @@ class ImageLikelihood(MeasurementModel):
         self.background_: BackgroundModel | None = None
         self.appearance_: AppearanceModel | None = None
         self.radius_scale_: torch.Tensor | None = None
+        self.hands_: HandModel | None = None
         self._feature_cache: tuple[torch.Tensor, int, torch.Tensor] | None = None
         # the frames ``prepare`` last checked (held, with their version counter): the
         # ``update`` on the same tensor does not check them again
@@ -133,6 +145,7 @@ class ImageLikelihood(MeasurementModel):
         other.background_ = self.background_
         other.appearance_ = self.appearance_
         other.radius_scale_ = self.radius_scale_
+        other.hands_ = self.hands_
         return other
 
     # -- projection ---------------------------------------------------------------
@@ -193,6 +206,13 @@ class ImageLikelihood(MeasurementModel):
         self.reference_ = torch.cat(references)
         self.background_ = BackgroundModel(*(torch.cat(t) for t in zip(*backgrounds)))
         self.appearance_ = AppearanceModel(torch.cat([a.histogram for a in appearances]))
+        self.hands_ = None
+        if self.config.uses_hands:
+            hands = [
+                self._first_hands(first_observation[b : b + 1], pose[b : b + 1], scales[b])
+                for b in range(first_observation.shape[0])
+            ]
+            self.hands_ = HandModel(*(torch.cat(t) for t in zip(*hands)))
 
     def _first_frame(
         self, frame: torch.Tensor, pose: torch.Tensor, features: torch.Tensor
@@ -205,6 +225,21 @@ class ImageLikelihood(MeasurementModel):
             torso=self._torso,
         )
         return scale, reference, background, appearance
+
+    def _first_hands(
+        self, frame: torch.Tensor, pose: torch.Tensor, scale: torch.Tensor | None
+    ) -> HandModel:
+        """The hands' colour model of one video, from its first frame."""
+        c = self.config
+        small = self._model_features(frame)
+        seen, inside = limb_regions(pose, small.shape[-2], small.shape[-1], scale,
+                                    body=self.body, camera=self.camera, config=c,
+                                    torso=self._torso)
+        centres = hand_centres(pose, self.body, self.camera, c.hand_reach)
+        radius = c.hand_radius * self.body.hand_length * self.camera.scale
+        torso = self._torso(small.shape[-2], small.shape[-1])
+        return fit_hands(small, inside, centres, radius, bins=c.colour_bins, background=seen,
+                         torso=torso, stride=c.model_stride, max_overlap=c.hand_max_overlap)
 
     def update(
         self, observation: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
@@ -335,15 +370,19 @@ class ImageLikelihood(MeasurementModel):
         self._checked = (frames, frames._version)
         features = colour_features(frames.to(torch.float32))
         edges, segments, weight = edge_structure(frames, self.body, self.camera, c)
-        log_ratio = prob = None
+        log_ratio = prob = hand = None
         if c.needs_background:
             small = self._model_features(frames)
             bg, fg = self._models_for(small)
-            log_ratio, prob, weight = appearance_maps(
-                small, bg, fg, segments, weight, self._radius_px(), c, self._bin_index(small))
+            if c.uses_hands and self.hands_ is None:
+                raise NotFittedError("ImageLikelihood.initialize must be called before "
+                                     "prepare: the hands' colour is learned there")
+            log_ratio, prob, weight, hand = appearance_maps(
+                small, bg, fg, segments, weight, self._radius_px(), c, self._bin_index(small),
+                hands=self.hands_ if c.uses_hands else None)
         return Observation(
             segments=segments, segment_weight=weight, features=features, edges=edges,
-            log_ratio=log_ratio, foreground=prob,
+            log_ratio=log_ratio, foreground=prob, hand_ratio=hand,
         )
 
     # -- per particle -------------------------------------------------------------------
@@ -389,6 +428,10 @@ class ImageLikelihood(MeasurementModel):
     ) -> torch.Tensor:
         """Per-arm log-likelihood: each arm's two limbs (upper arm, forearm) summed.
 
+        With ``hand_weight > 0`` each arm also gets its hand's colour term
+        (:func:`~torchballet.likelihood.hands.hand_log_likelihood`, not blended by the
+        distortion factor: a hand is a disc whatever the arm's foreshortening).
+
         Args:
             angles: particles, radians, shape :math:`(B, P, A=2, J=4)`.
             observation: from :meth:`prepare` on the ``B`` frames.
@@ -401,7 +444,18 @@ class ImageLikelihood(MeasurementModel):
         per_limb = _particles_inner(edge + texture)  # (B, P, 4): R upper, R fore, L upper, L fore
         if self.config.distortion if distortion is None else distortion:
             per_limb = apply_distortion(per_limb, ratio)
-        return per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
+        arms = per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
+        c = self.config
+        if c.uses_hands:
+            if observation.hand_ratio is None:
+                raise ShapeError("the observation has no hand map: prepare it with a "
+                                 "likelihood whose hand_weight is > 0")
+            pts = hand_samples(angles, self.body, self.camera, reach=c.hand_reach,
+                               radius=c.hand_radius)
+            arms = arms + hand_log_likelihood(observation.hand_ratio, pts,
+                                              weight=c.hand_weight, clip=c.hand_clip,
+                                              stride=c.model_stride).to(arms.dtype)
+        return arms
 
     def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
         """Shoulder, elbow, wrist pixels :math:`(B, T, A, 3, 2)` of poses :math:`(B, T, A, J)`."""

@@ -41,6 +41,7 @@ from torchballet.likelihood.foreground import (
     gaussian_blur,
     log_ratio_maps,
 )
+from torchballet.likelihood.hands import HandModel, hand_ratio_map
 from torchballet.likelihood.springs import explained_by_lines
 from torchballet.likelihood.texture import colour_bin_index, colour_features
 
@@ -72,6 +73,9 @@ class Observation:
         foreground: probability that a pixel shows an arm, shape
             :math:`(B, 1, H / s, W / s)` (``None`` unless ``edge_contrast``; see
             :meth:`ImageLikelihood.foreground_probability`).
+        hand_ratio: the hands' colour against the background, log ratio of every
+            pixel at the models' resolution, :math:`(B, 1, H / s, W / s)` (``None``
+            without the hand term; :mod:`~torchballet.likelihood.hands`).
     """
 
     segments: SegmentSet
@@ -80,6 +84,7 @@ class Observation:
     edges: torch.Tensor
     log_ratio: torch.Tensor | None = None
     foreground: torch.Tensor | None = None
+    hand_ratio: torch.Tensor | None = None
 
     @property
     def batch_size(self) -> int:
@@ -95,6 +100,7 @@ class Observation:
             edges=self.edges[sl],
             log_ratio=None if self.log_ratio is None else self.log_ratio[sl],
             foreground=None if self.foreground is None else self.foreground[sl],
+            hand_ratio=None if self.hand_ratio is None else self.hand_ratio[sl],
         )
 
 
@@ -257,7 +263,8 @@ def appearance_maps(
     radius_px: float,
     config: ImageLikelihoodConfig,
     index: torch.Tensor | None = None,
-) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor]:
+    hands: HandModel | None = None,
+) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
     """What the video's colour models tell about one frame.
 
     Args:
@@ -269,15 +276,17 @@ def appearance_maps(
         radius_px: the upper arm's radius in pixels (:func:`limb_radius_px`).
         config: the likelihood's configuration.
         index: the colour bins of ``small`` (``colour_bin_index``) if already computed.
+        hands: the hands' colour model (``None``: no hand map).
 
     Returns:
         the per-limb log-ratio maps :math:`(B, 4, H / s, W / s)` (``None`` without the
         ``"ratio"`` texture term), the foreground probability :math:`(B, 1, H / s, W / s)`
         (``None`` without ``edge_contrast``) and the segment weights :math:`(B, S)`
-        with the contrast applied.
+        with the contrast applied, and the hands' log-ratio map :math:`(B, 1, H / s, W / s)`
+        (``None`` without ``hands``).
     """
     c = config
-    log_ratio = prob = None
+    log_ratio = prob = hand = None
     if index is None:
         index = colour_bin_index(small, c.colour_bins)
     log_bg = log_background(bg, small, c, index)
@@ -293,4 +302,6 @@ def appearance_maps(
         )
         floor = c.edge_contrast_floor
         weight = weight * (floor + (1.0 - floor) * contrast)
-    return log_ratio, prob, weight
+    if hands is not None:
+        hand = hand_ratio_map(hands, small, log_bg, uniform=c.fg_uniform, index=index)
+    return log_ratio, prob, weight, hand
