@@ -127,7 +127,8 @@ def test_init_sidecar():
 @pytest.mark.parametrize(
     "kwargs",
     [{"n_particles": 0}, {"n_particles": True}, {"dynamics": "x"}, {"seed": -1},
-     {"yaw_degrees": float("nan")}, {"fps": 0.0}],
+     {"yaw_degrees": float("nan")}, {"fps": 0.0}, {"hand_weight": -0.5},
+     {"hand_weight": float("inf")}],
 )
 def test_track_options_exception(kwargs):
     with pytest.raises(ConfigError):

@@ -96,13 +96,22 @@ def _parse(argv: list[str]) -> TrackOptions:
 @pytest.mark.parametrize(
     "extra",
     [[], ["--no-report"], ["--particles", "9", "--dynamics", "constant_velocity", "--yaw", "30",
-                           "--no-distortion", "--seed", "5", "--fps", "12.5"]],
+                           "--no-distortion", "--hand-weight", "0", "--seed", "5",
+                           "--fps", "12.5"]],
 )
 def test_track_and_track_many_share_their_options(extra: list[str]) -> None:
     one = _parse(["track", "v.mp4", "--model", "m.pt", *extra])
     many = _parse(["track-many", "v.mp4", "--model", "m.pt", "--out", "o", *extra])
     assert one == many
     assert one.report == ("--no-report" not in extra)
+    assert one.hand_weight == (0.0 if "--hand-weight" in extra else 2.0)
+
+
+@pytest.mark.parametrize("bad", ["-1", "nan", "x"])
+def test_hand_weight_refused(bad: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        _parse(["track", "v.mp4", "--model", "m.pt", "--hand-weight", bad])
+    assert "--hand-weight" in capsys.readouterr().err
 
 
 def test_track_json_names_match_report(cli: Cli, inputs: Inputs) -> None:

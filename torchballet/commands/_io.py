@@ -144,6 +144,14 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    """Parse a finite float >= 0 for argparse ``type=``."""
+    value = _number(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}")
+    return value
+
+
 def int_at_least(low: int, high: int | None = None) -> Callable[[str], int]:
     """Parser for argparse ``type=``: an int in ``[low, high]`` (``high`` None: unbounded)."""
 

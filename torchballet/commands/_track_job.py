@@ -83,6 +83,8 @@ class TrackOptions:
         dynamics: ``"mixture"`` or ``"constant_velocity"`` (``--dynamics``).
         yaw_degrees: camera yaw, degrees (``--yaw``; 0 = frontal).
         distortion: use the distortion factor (``not --no-distortion``).
+        hand_weight: weight of the hands' colour term (``--hand-weight``; 0 drops it:
+            for clothes with hand-coloured parts, see the README).
         seed: the tracker's seed (``--seed``), the same for every video (each video
             has its own tracker, so its result does not depend on the others).
         fps: frame rate of the overlay video (``--fps``); ``None`` keeps the video's.
@@ -93,6 +95,7 @@ class TrackOptions:
     dynamics: str = "mixture"
     yaw_degrees: float = 0.0
     distortion: bool = True
+    hand_weight: float = 2.0
     seed: int = 0
     fps: float | None = None
     report: bool = True
@@ -107,6 +110,11 @@ class TrackOptions:
             )
         if not math.isfinite(self.yaw_degrees):
             raise ConfigError(f"yaw_degrees must be finite, got {self.yaw_degrees}")
+        hw = self.hand_weight
+        if isinstance(hw, bool) or not isinstance(hw, (int, float)) or not (
+            math.isfinite(hw) and hw >= 0
+        ):
+            raise ConfigError(f"hand_weight must be a finite number >= 0, got {hw!r}")
         s = self.seed
         if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**63:
             raise ConfigError(f"seed must be an int in [0, 2**63), got {s!r}")
@@ -138,6 +146,13 @@ def add_track_options(parser: argparse.ArgumentParser, *, many: bool = False) ->
     )
     parser.add_argument("--no-distortion", action="store_true", help="drop the distortion factor")
     parser.add_argument(
+        "--hand-weight",
+        type=_io.non_negative_float,
+        default=2.0,
+        help="weight of the hands' colour term (default 2; 0 drops it, e.g. for clothes "
+        "with skin- or glove-coloured parts)",
+    )
+    parser.add_argument(
         "--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)"
     )
     parser.add_argument(
@@ -160,6 +175,7 @@ def options_from_args(args: argparse.Namespace) -> TrackOptions:
         dynamics=args.dynamics,
         yaw_degrees=args.yaw,
         distortion=not args.no_distortion,
+        hand_weight=args.hand_weight,
         seed=args.seed,
         fps=args.fps,
         report=not args.no_report,
@@ -294,7 +310,9 @@ def track_video(
     from torchballet.track.tracker import Tracker
 
     o = options
-    lik = ImageLikelihood(body, camera, ImageLikelihoodConfig(distortion=o.distortion))
+    lik = ImageLikelihood(
+        body, camera, ImageLikelihoodConfig(distortion=o.distortion, hand_weight=o.hand_weight)
+    )
     tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed)
     names = display_names(model, body)
     res = tracker.track(video if tracked_frames is None else tracked_frames, init,
@@ -309,6 +327,7 @@ def track_video(
         "yaw_degrees": o.yaw_degrees,
         "init": init_info,
         "distortion": o.distortion,
+        "hand_weight": o.hand_weight,
         "seed": o.seed,
     }
     res.save(folder, primitive_names=names, fps=video.fps, metadata=metadata)
