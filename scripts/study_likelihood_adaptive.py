@@ -62,6 +62,7 @@ CONFIGS: dict[str, ImageLikelihoodConfig] = {
     "old": replace(_NEW, texture_model="kl", edge_contrast=False, fit_widths=False,
                    hand_weight=0.0),
     "new": _NEW,
+    "new_no_hands": replace(_NEW, hand_weight=0.0),
     "new_kl_texture": replace(_NEW, texture_model="kl"),
     "new_ratio_texture": replace(_NEW, texture_model="ratio", ratio_weight=1.0),
     "new_ratio_weight_1": replace(_NEW, ratio_weight=1.0),
