@@ -128,7 +128,8 @@ def test_init_sidecar():
     "kwargs",
     [{"n_particles": 0}, {"n_particles": True}, {"dynamics": "x"}, {"seed": -1},
      {"yaw_degrees": float("nan")}, {"fps": 0.0}, {"hand_weight": -0.5},
-     {"hand_weight": float("inf")}],
+     {"hand_weight": float("inf")}, {"search": "x"},
+     {"search": "image", "dynamics": "constant_velocity"}],
 )
 def test_track_options_exception(kwargs):
     with pytest.raises(ConfigError):

@@ -97,21 +97,29 @@ def _parse(argv: list[str]) -> TrackOptions:
     "extra",
     [[], ["--no-report"], ["--particles", "9", "--dynamics", "constant_velocity", "--yaw", "30",
                            "--no-distortion", "--hand-weight", "0", "--seed", "5",
-                           "--fps", "12.5"]],
+                           "--fps", "12.5"],
+     ["--search", "image", "--hand-weight", "1.5"]],
 )
 def test_track_and_track_many_share_their_options(extra: list[str]) -> None:
     one = _parse(["track", "v.mp4", "--model", "m.pt", *extra])
     many = _parse(["track-many", "v.mp4", "--model", "m.pt", "--out", "o", *extra])
     assert one == many
     assert one.report == ("--no-report" not in extra)
-    assert one.hand_weight == (0.0 if "--hand-weight" in extra else 2.0)
+    if "--hand-weight" in extra:
+        assert one.hand_weight == float(extra[extra.index("--hand-weight") + 1])
+    else:
+        assert one.hand_weight == 2.0
+    assert one.search == ("image" if "--search" in extra else "model")
 
 
-@pytest.mark.parametrize("bad", ["-1", "nan", "x"])
-def test_hand_weight_refused(bad: str, capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("bad", [["--hand-weight", "-1"], ["--hand-weight", "nan"],
+                                 ["--hand-weight", "x"], ["--search", "gradient"]])
+def test_bad_likelihood_and_search_options_refused(
+    bad: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
     with pytest.raises(SystemExit):
-        _parse(["track", "v.mp4", "--model", "m.pt", "--hand-weight", bad])
-    assert "--hand-weight" in capsys.readouterr().err
+        _parse(["track", "v.mp4", "--model", "m.pt", *bad])
+    assert bad[0] in capsys.readouterr().err
 
 
 def test_track_json_names_match_report(cli: Cli, inputs: Inputs) -> None:
@@ -125,3 +133,14 @@ def test_track_json_names_match_report(cli: Cli, inputs: Inputs) -> None:
     assert doc["primitives"] == names
     page = (inputs.root / "out" / "report.html").read_text(encoding="utf-8")
     assert all(n in page for n in names)
+
+
+@pytest.mark.parametrize("search", ["model", "image"])
+def test_track_json_records_the_search_and_the_hand_weight(
+    cli: Cli, inputs: Inputs, search: str
+) -> None:
+    out = inputs.root / f"out-{search}"
+    run = cli(inputs.track("--search", search, "--hand-weight", "1.25", "--no-report", out=out))
+    assert run.code == 0
+    doc = json.loads((out / "track.json").read_text())
+    assert doc["search"] == search and doc["hand_weight"] == 1.25

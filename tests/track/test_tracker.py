@@ -550,6 +550,18 @@ def test_default_mixture_has_no_free_mode() -> None:
     assert not MixtureConfig().free_mode and MixtureConfig.free_only().free_mode
 
 
+def test_image_search_preset_redraws_free_arms() -> None:
+    cfg = MixtureConfig.image_search()
+    assert cfg.free_mode and cfg.image_jump_fraction > 0 and cfg.bank_size == 128
+    assert MixtureConfig().image_jump_fraction == 0.0  # opt-in (too slow, see its docs)
+    truth, _ = up_down_truth(8)
+    plain = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=32).track(truth, truth[0])
+    image = Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=32,
+                    mixture_config=cfg).track(truth, truth[0])
+    assert image.free_probs is not None and plain.free_probs is None
+    assert not torch.equal(image.angles, plain.angles)
+
+
 def test_mocap_preset_keeps_the_free_mode() -> None:
     # torchballet clean and the smoothing study were measured with it on.
     assert MixtureConfig.for_mocap().free_mode

@@ -54,6 +54,7 @@ __all__ = [
 REPORT_EVERY_S = 0.5
 #: Most particles per video (as ``torchballet track --particles``).
 MAX_PARTICLES = 1_000_000
+_SEARCHES = ("model", "image")
 _DYNAMICS = ("mixture", "constant_velocity")
 
 #: Every file ``track`` (and each video of ``track-many``) may write into its folder:
@@ -85,6 +86,9 @@ class TrackOptions:
         distortion: use the distortion factor (``not --no-distortion``).
         hand_weight: weight of the hands' colour term (``--hand-weight``; 0 drops it:
             for clothes with hand-coloured parts, see the README).
+        search: ``"model"`` (the mixture's own proposals) or ``"image"``
+            (:meth:`~torchballet.track.MixtureConfig.image_search`: the free mode and
+            re-draws by the frame's likelihood; mixture dynamics only; ``--search``).
         seed: the tracker's seed (``--seed``), the same for every video (each video
             has its own tracker, so its result does not depend on the others).
         fps: frame rate of the overlay video (``--fps``); ``None`` keeps the video's.
@@ -96,6 +100,7 @@ class TrackOptions:
     yaw_degrees: float = 0.0
     distortion: bool = True
     hand_weight: float = 2.0
+    search: str = "model"
     seed: int = 0
     fps: float | None = None
     report: bool = True
@@ -115,6 +120,11 @@ class TrackOptions:
             math.isfinite(hw) and hw >= 0
         ):
             raise ConfigError(f"hand_weight must be a finite number >= 0, got {hw!r}")
+        if self.search not in _SEARCHES:
+            raise ConfigError(f"unknown search {self.search!r}; valid: {', '.join(_SEARCHES)}")
+        if self.search == "image" and self.dynamics != "mixture":
+            raise ConfigError("search 'image' re-draws the mixture's arms: it needs dynamics "
+                              f"'mixture', got {self.dynamics!r}")
         s = self.seed
         if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**63:
             raise ConfigError(f"seed must be an int in [0, 2**63), got {s!r}")
@@ -153,6 +163,13 @@ def add_track_options(parser: argparse.ArgumentParser, *, many: bool = False) ->
         "with skin- or glove-coloured parts)",
     )
     parser.add_argument(
+        "--search",
+        choices=_SEARCHES,
+        default="model",
+        help="model: the learned mixture's proposals (default); image: also re-draw arms by "
+        "the frame's likelihood (better with distinct hands or gloves, 0.75x the speed)",
+    )
+    parser.add_argument(
         "--seed", type=_io.seed_int, default=0, help="seed of the tracker (default 0)"
     )
     parser.add_argument(
@@ -176,6 +193,7 @@ def options_from_args(args: argparse.Namespace) -> TrackOptions:
         yaw_degrees=args.yaw,
         distortion=not args.no_distortion,
         hand_weight=args.hand_weight,
+        search=args.search,
         seed=args.seed,
         fps=args.fps,
         report=not args.no_report,
@@ -313,7 +331,11 @@ def track_video(
     lik = ImageLikelihood(
         body, camera, ImageLikelihoodConfig(distortion=o.distortion, hand_weight=o.hand_weight)
     )
-    tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed)
+    from torchballet.track.mixture_config import MixtureConfig
+
+    mixture = MixtureConfig.image_search() if o.search == "image" else None
+    tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed,
+                      mixture_config=mixture)
     names = display_names(model, body)
     res = tracker.track(video if tracked_frames is None else tracked_frames, init,
                         progress=progress)
@@ -328,6 +350,7 @@ def track_video(
         "init": init_info,
         "distortion": o.distortion,
         "hand_weight": o.hand_weight,
+        "search": o.search,
         "seed": o.seed,
     }
     res.save(folder, primitive_names=names, fps=video.fps, metadata=metadata)

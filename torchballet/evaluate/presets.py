@@ -274,6 +274,14 @@ register(
 )
 register(
     TrackerPreset(
+        "mixture_image128",
+        "mixture",
+        mixture=MixtureConfig.image_search(),
+        description="MixtureConfig.image_search(): mixture_image with a 128-pose bank",
+    )
+)
+register(
+    TrackerPreset(
         "mixture_image_gradient",
         "mixture",
         mixture=MixtureConfig(free_mode=True, image_jump_fraction=0.1, gradient_steps=2),

@@ -156,6 +156,26 @@ class MixtureConfig:
         return cls(free_mode=True, free_enter=1.0, free_leave=0.0, jump_fraction=0.0,
                    relocate_fraction=0.0)
 
+    @classmethod
+    def image_search(cls) -> MixtureConfig:
+        """The free mode plus image-driven re-draws (10% of arms, a 128-pose bank).
+
+        Each frame a tenth of the arms is re-drawn among the bank's poses by the frame's
+        likelihood, with exact importance factors. With the hands' colour term this
+        finds a fast or lost arm in one frame where the likelihood tells the hands from
+        everything else: on the real dance video
+        (clicked first frame) 17.7% of frames over 15% of the arm against 30.7% for the
+        default, on the rendered tuning world 10.1% lost against 18.0%; but where the
+        clothes have hand-like colours or the light drifts it follows the wrong blob
+        (held-out rendered worlds 15.0% of the arm against 14.7%; synthetic ballet 5.0%
+        against 3.0%), and it costs about 0.75x the speed. Not the default;
+        ``torchballet track --search image``. See ``docs/results/tracking.md``.
+
+        Returns:
+            the preset.
+        """
+        return cls(free_mode=True, image_jump_fraction=0.1, bank_size=128)
+
     def with_free_mode(self, stats: FreeModeStats) -> MixtureConfig:
         """A copy whose free mode uses switching rates and noise estimated from data.
 
