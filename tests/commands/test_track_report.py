@@ -140,7 +140,9 @@ def test_track_json_records_the_search_and_the_hand_weight(
     cli: Cli, inputs: Inputs, search: str
 ) -> None:
     out = inputs.root / f"out-{search}"
-    run = cli(inputs.track("--search", search, "--hand-weight", "1.25", "--no-report", out=out))
+    run = cli(inputs.track("--search", search, "--hand-weight", "1.25", out=out))
     assert run.code == 0
     doc = json.loads((out / "track.json").read_text())
     assert doc["search"] == search and doc["hand_weight"] == 1.25
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "weight 1.25" in page and f"<td>{search}</td>" in page

@@ -367,8 +367,10 @@ def track_video(
                                       "probabilities, confidence, ESS)"),
                         ("track.json", "the same as JSON with the segments and the options; "
                                        "the README's \"Output files\" says what each key holds")],
-            details={"video": source, "dynamics": o.dynamics, "first pose": how,
-                     "distortion factor": "on" if o.distortion else "off", "seed": o.seed})
+            details={"video": source, "dynamics": o.dynamics, "search": o.search,
+                     "first pose": how, "distortion factor": "on" if o.distortion else "off",
+                     "hands' colour term": f"weight {o.hand_weight:g}" if o.hand_weight
+                     else "off", "seed": o.seed})
     else:
         conf = None if res.confidence is None else res.confidence[0]
         write_overlay_video(folder, video, res.angles[0], body, camera, fps=fps,
