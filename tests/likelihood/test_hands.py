@@ -160,3 +160,35 @@ def test_config_checks():
         ImageLikelihoodConfig(hand_weight=1.0, hand_clip=0.0)
     assert ImageLikelihoodConfig(hand_weight=0.5, texture_model="kl").needs_background
     assert not ImageLikelihoodConfig(hand_weight=0.0, texture_model="kl").uses_hands
+
+
+def _update_case(rate, confidence, glove=(0.2, 0.9, 0.3)):
+    first = draw_with_hands(POSE, seed=0)
+    lik = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(hand_weight=1.0, hand_rate=rate))
+    lik.initialize(first[None], POSE[None])
+    before = lik.hands_
+    later = draw_with_hands(POSE, colour=glove, seed=1)  # the same pose, green gloves now
+    lik.prepare(later[None])
+    lik.update(later[None], POSE[None], torch.full((1, 2), confidence))
+    return before, lik.hands_, later
+
+
+def test_hands_follow_a_confident_frame_only():
+    from torchballet.likelihood.texture import colour_histogram
+
+    before, after, later = _update_case(0.5, 0.95)
+    assert not torch.equal(before.histogram, after.histogram)
+    assert torch.equal(before.usable, after.usable)
+    torch.testing.assert_close(after.histogram.sum(-1), torch.ones(1, 1))
+    # the new colour's share grows: the hand histogram moves towards this frame's
+    lik = ImageLikelihood(BODY, CAM)
+    small = lik._model_features(later[None])
+    centres = hand_centres(POSE[None], BODY, CAM)
+    inside = limb_masks(POSE[None], BODY, CAM, *small.shape[-2:], stride=2)
+    mask = fit_hands(small, inside, centres, 0.3 * BODY.hand_length * CAM.scale, bins=8,
+                     stride=2).histogram
+    green = mask[0, 0].argmax()
+    assert float(after.histogram[0, 0, green]) > float(before.histogram[0, 0, green]) + 0.01
+    for rate, conf in ((0.0, 0.95), (0.5, 0.2)):  # off, or below fg_min_confidence
+        b, a, _ = _update_case(rate, conf)
+        assert torch.equal(b.histogram, a.histogram) and torch.equal(b.clothes, a.clothes)

@@ -118,6 +118,9 @@ class ImageLikelihoodConfig:
         hand_max_overlap: a video whose hands' raw colour histogram overlaps a
             forearm's or the background's by more than this (Bhattacharyya
             coefficient) gets no hand term (hands not drawn, or dressed as the arms).
+        hand_rate: the hands' and the clothes' colour models follow each confident
+            frame at this rate (as the limbs' do at ``fg_rate``, above
+            ``fg_min_confidence``); 0 keeps the first frame's.
     """
 
     canny_low: float = 0.08
@@ -173,6 +176,7 @@ class ImageLikelihoodConfig:
     hand_reach: float = 0.45
     hand_radius: float = 0.3
     hand_max_overlap: float = 0.8
+    hand_rate: float = 0.0
 
     def __post_init__(self) -> None:
         positive = {
@@ -222,6 +226,7 @@ class ImageLikelihoodConfig:
             "bg_global_weight": (self.bg_global_weight, True),
             "bg_uniform": (self.bg_uniform, False),
             "bg_rate": (self.bg_rate, True),
+            "hand_rate": (self.hand_rate, True),
             "fg_uniform": (self.fg_uniform, False),
             "fg_rate": (self.fg_rate, True),
             "fg_min_confidence": (self.fg_min_confidence, True),

@@ -38,6 +38,7 @@ __all__ = [
     "hand_centres",
     "hand_samples",
     "fit_hands",
+    "update_hands",
     "hand_ratio_map",
     "hand_log_likelihood",
 ]
@@ -119,6 +120,29 @@ def hand_samples(
     return c.unsqueeze(-2) + r * _pattern(c.dtype, c.device)
 
 
+def _hand_masks(
+    features: torch.Tensor, inside: torch.Tensor, centres: torch.Tensor, radius: float,
+    stride: int, torso: torch.Tensor | None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(hands, dressed, discs)`` masks :math:`(B, 1, H, W)` on the reduced grid."""
+    nb, _, h, w = features.shape
+    check_shape(inside, (nb, None, h, w), "inside")
+    check_shape(centres, (nb, 2, 2), "centres")
+    # pixel centres of the reduced grid in full-resolution coordinates
+    ys = (torch.arange(h, dtype=torch.float32) * stride + 0.5 * (stride - 1)).view(1, 1, h, 1)
+    xs = (torch.arange(w, dtype=torch.float32) * stride + 0.5 * (stride - 1)).view(1, 1, 1, w)
+    c = centres.detach().to(torch.float32)
+    d2 = (xs - c[..., 0, None, None]).square() + (ys - c[..., 1, None, None]).square()
+    discs = (d2 <= radius * radius).any(1, keepdim=True)  # (B, 1, H, W)
+    limbs = inside[:, :4].bool().any(1, keepdim=True)
+    hands = discs & ~limbs
+    dressed = limbs
+    if torso is not None:
+        check_shape(torso, (None, 1, h, w), "torso")
+        dressed = dressed | torso.bool()
+    return hands, dressed & ~discs, discs
+
+
 def fit_hands(
     features: torch.Tensor, inside: torch.Tensor, centres: torch.Tensor, radius: float, *,
     bins: int, background: torch.Tensor | None = None, torso: torch.Tensor | None = None,
@@ -152,33 +176,69 @@ def fit_hands(
         the :class:`HandModel`.
     """
     nb, _, h, w = features.shape
-    check_shape(inside, (nb, None, h, w), "inside")
-    check_shape(centres, (nb, 2, 2), "centres")
     if not 0.0 < max_overlap <= 1.0:
         raise ConfigError(f"hand max_overlap must be in (0, 1], got {max_overlap}")
-    # pixel centres of the reduced grid in full-resolution coordinates
-    ys = (torch.arange(h, dtype=torch.float32) * stride + 0.5 * (stride - 1)).view(1, 1, h, 1)
-    xs = (torch.arange(w, dtype=torch.float32) * stride + 0.5 * (stride - 1)).view(1, 1, 1, w)
-    c = centres.detach().to(torch.float32)
-    d2 = (xs - c[..., 0, None, None]).square() + (ys - c[..., 1, None, None]).square()
-    discs = (d2 <= radius * radius).any(1, keepdim=True)  # (B, 1, H, W)
-    limbs = inside[:, :4].bool().any(1, keepdim=True)
-    hands = (discs & ~limbs).to(torch.float32)
-    hist = colour_histogram(features, hands, bins)  # (B, 1, n), smoothed: the density
-    raw = colour_histogram(features, hands, bins, smooth=False)
+    hands, dressed, _ = _hand_masks(features, inside, centres, radius, stride, torso)
+    hands_f = hands.to(torch.float32)
+    hist = colour_histogram(features, hands_f, bins)  # (B, 1, n), smoothed: the density
+    raw = colour_histogram(features, hands_f, bins, smooth=False)
     others = inside[:, [1, 3]].to(torch.float32)
     if background is not None:
         check_shape(background, (nb, 1, h, w), "background")
         others = torch.cat([others, background.to(torch.float32)], 1)
     ref = colour_histogram(features, others, bins, smooth=False)
     overlap = torch.sqrt(raw * ref).sum(-1).amax(-1)  # (B,)
-    usable = (hands.flatten(1).sum(-1) >= min_pixels) & (overlap <= max_overlap)
-    dressed = limbs
-    if torso is not None:
-        check_shape(torso, (nb, 1, h, w), "torso")
-        dressed = dressed | torso.bool()
-    clothes = colour_histogram(features, (dressed & ~discs).to(torch.float32), bins)
+    usable = (hands_f.flatten(1).sum(-1) >= min_pixels) & (overlap <= max_overlap)
+    clothes = colour_histogram(features, dressed.to(torch.float32), bins)
     return HandModel(hist, usable, overlap, clothes)
+
+
+def update_hands(
+    model: HandModel, features: torch.Tensor, inside: torch.Tensor, centres: torch.Tensor,
+    radius: float, confidence: torch.Tensor, *, bins: int, rate: float,
+    min_confidence: float, torso: torch.Tensor | None = None, stride: int = 1,
+    min_pixels: int = 4,
+) -> HandModel:
+    """Follow the hands' and the clothes' colours after a tracked frame.
+
+    As the limbs' colour models do (:func:`~torchballet.likelihood.foreground.update_foreground`):
+    each video's histograms move towards this frame's at the estimate by
+    ``rate * confidence`` when its confidence is at least ``min_confidence`` (and
+    enough hand pixels are seen); the usable flags and overlaps stay the first
+    frame's.
+
+    Args:
+        model: the hands' model of the ``B`` videos (or of one, shared).
+        features: this frame's colour features at the models' resolution.
+        inside: the limbs' interiors at the estimate, :math:`(B, N >= 4, H, W)`.
+        centres: the hands' centres at the estimate, :math:`(B, A=2, 2)` pixels.
+        radius: the discs' radius in full-resolution pixels.
+        confidence: per video in ``[0, 1]``, :math:`(B,)` (the less confident arm).
+        bins: bins per channel.
+        rate: the learning rate.
+        min_confidence: no learning below this confidence.
+        torso: the torso box :math:`(B, 1, H, W)` or ``None``.
+        stride: the features' reduction of the frames.
+        min_pixels: fewer hand pixels than this: no learning for that video.
+
+    Returns:
+        the new :class:`HandModel`.
+    """
+    nb = features.shape[0]
+    hist, clothes = model.histogram, model.clothes
+    usable, overlap = model.usable, model.overlap
+    if model.batch_size != nb:
+        hist, clothes = hist.expand(nb, -1, -1), clothes.expand(nb, -1, -1)
+        usable, overlap = usable.expand(nb), overlap.expand(nb)
+    hands, dressed, _ = _hand_masks(features, inside, centres, radius, stride, torso)
+    hands_f = hands.to(torch.float32)
+    seen = hands_f.flatten(1).sum(-1) >= min_pixels
+    conf = confidence.detach().to(torch.float32)
+    w = (rate * conf * ((conf >= min_confidence) & seen)).view(nb, 1, 1)
+    new_hist = colour_histogram(features, hands_f, bins)
+    new_clothes = colour_histogram(features, dressed.to(torch.float32), bins)
+    return HandModel((1.0 - w) * hist + w * new_hist, usable, overlap,
+                     (1.0 - w) * clothes + w * new_clothes)
 
 
 def hand_ratio_map(

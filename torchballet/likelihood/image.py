@@ -53,6 +53,7 @@ from torchballet.likelihood.hands import (
     hand_centres,
     hand_log_likelihood,
     hand_samples,
+    update_hands,
 )
 from torchballet.likelihood.observation import (
     Observation,
@@ -105,7 +106,8 @@ class ImageLikelihood(MeasurementModel):
             (ones unless ``fit_widths``).
         hands_: the hands' colour model
             (:class:`~torchballet.likelihood.hands.HandModel`, ``None`` unless
-            ``hand_weight > 0``), fixed after :meth:`initialize`.
+            ``hand_weight > 0``), learned by :meth:`initialize`, followed by
+            :meth:`update` when ``hand_rate > 0``.
 
     Example:
         >>> body = ArmBody()
@@ -241,6 +243,27 @@ class ImageLikelihood(MeasurementModel):
         return fit_hands(small, inside, centres, radius, bins=c.colour_bins, background=seen,
                          torso=torso, stride=c.model_stride, max_overlap=c.hand_max_overlap)
 
+    def _update_hands(
+        self, features: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
+    ) -> HandModel:
+        """The hands' model after a tracked frame (``hand_rate > 0``)."""
+        assert self.hands_ is not None
+        c = self.config
+        nb, _, h, w = features.shape
+        scale = self.radius_scale_
+        if scale is not None and scale.shape[0] != nb:
+            scale = scale.expand(nb, -1)
+        pose = estimate.detach().to(torch.float32)
+        _, inside = limb_regions(pose, h, w, scale, body=self.body, camera=self.camera,
+                                 config=c, torso=self._torso)
+        centres = hand_centres(pose, self.body, self.camera, c.hand_reach)
+        radius = c.hand_radius * self.body.hand_length * self.camera.scale
+        return update_hands(
+            self.hands_, features, inside, centres, radius, confidence.amin(1),
+            bins=c.colour_bins, rate=c.hand_rate, min_confidence=c.fg_min_confidence,
+            torso=self._torso(h, w), stride=c.model_stride,
+        )
+
     def update(
         self, observation: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
     ) -> None:
@@ -290,6 +313,8 @@ class ImageLikelihood(MeasurementModel):
             radius_scale=self.radius_scale_, body=self.body, camera=self.camera, config=c,
             torso=self._torso, index=self._bin_index(features),
         )
+        if c.uses_hands and c.hand_rate > 0 and self.hands_ is not None:
+            self.hands_ = self._update_hands(features, estimate, confidence)
 
     def _radius_px(self) -> float:
         return limb_radius_px(self.body, self.camera)
