@@ -174,7 +174,6 @@ def _update_case(rate, confidence, glove=(0.2, 0.9, 0.3)):
 
 
 def test_hands_follow_a_confident_frame_only():
-    from torchballet.likelihood.texture import colour_histogram
 
     before, after, later = _update_case(0.5, 0.95)
     assert not torch.equal(before.histogram, after.histogram)
