@@ -40,6 +40,9 @@ def main() -> None:
     ap.add_argument("--style", choices=("default", "alt"), default="default")
     ap.add_argument("--methods", nargs="+", default=["auto", "baseline", "oracle"])
     ap.add_argument("--no-track", action="store_true", help="first frame only")
+    ap.add_argument("--scale-range", type=float, nargs=2, default=(0.85, 1.2),
+                    metavar=("LO", "HI"),
+                    help="camera scales relative to the default framing (0.5 0.7: whole body)")
     ap.add_argument("--no-cache", action="store_true", help="learn the model afresh")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
@@ -56,7 +59,8 @@ def main() -> None:
     model, clips, names = found
     print(f"model: {model.n_primitives} primitives", file=sys.stderr)
     cfg = InitEvalConfig(frames=args.frames, particles=args.particles, style=args.style,
-                         track=not args.no_track, methods=tuple(args.methods))
+                         track=not args.no_track, methods=tuple(args.methods),
+                         scale_range=tuple(args.scale_range))
     rows = evaluate_init(model, clips, cfg, seed=args.seed, names=names)
     settings = {k: v for k, v in vars(cfg).items() if k != "init"}
     out = {"data": args.data, "seed": args.seed, "config": settings,
