@@ -191,3 +191,14 @@ def test_hands_follow_a_confident_frame_only():
     for rate, conf in ((0.0, 0.95), (0.5, 0.2)):  # off, or below fg_min_confidence
         b, a, _ = _update_case(rate, conf)
         assert torch.equal(b.histogram, a.histogram) and torch.equal(b.clothes, a.clothes)
+
+
+def test_hands_out_of_the_frame_are_not_usable():
+    frame = draw_with_hands(POSE)
+    small = frame[None]
+    inside = limb_masks(POSE[None], BODY, CAM, *frame.shape[-2:], grow=-1.0)
+    far = torch.tensor([[[-50.0, -50.0], [-80.0, 400.0]]])  # both centres off the image
+    model = fit_hands(small, inside, far, 0.3 * BODY.hand_length * CAM.scale, bins=8)
+    assert not bool(model.usable.any())
+    with pytest.raises(ShapeError):
+        fit_hands(small, inside, far[:, :1], 4.0, bins=8)
