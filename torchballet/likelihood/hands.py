@@ -4,12 +4,14 @@ A forearm in front of a torso of its own colour has no edges and no colour contr
 the limb terms are flat there, and a fast arm is lost (``docs/results/tracking.md``,
 session 6). The hand (skin, a glove) usually differs from the sleeve and the clothes,
 and it is where the arm's pose shows most. :func:`fit_hands` learns one colour
-histogram of both hands from the first frame at the known pose (the hand parts of
-:func:`~torchballet.likelihood.masks.limb_masks`); each frame's
-:func:`hand_ratio_map` is the log ratio of that model to the background's per-pixel
-density (the same background the limb ratio uses); :func:`hand_log_likelihood` reads
-it at a few points of the disc where each particle's hand lies, one clipped mean per
-arm.
+histogram of both hands from the first frame at the known pose (the pixels of a disc
+beyond each wrist that lie inside no limb) and one of the clothes (arms and torso
+box); each frame's :func:`hand_ratio_map` is the log ratio of the hands' model to the
+larger of the background's per-pixel density (the one the limb ratio uses) and the
+clothes'; :func:`hand_log_likelihood` reads it at seven points of the disc where each
+particle's hand lies, one clipped mean per arm. :func:`update_hands` lets both
+histograms follow confident frames (``ImageLikelihoodConfig.hand_rate``, off by
+default: no gain on the tuning world).
 
 A video whose hands look like the sleeves (bare forearms of the same colour, hands
 not drawn, gloves of the sleeve's colour) gets no hand term: the model is marked
