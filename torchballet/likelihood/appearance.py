@@ -32,6 +32,7 @@ from torchballet.likelihood.foreground import (
     fit_foreground,
     update_foreground,
 )
+from torchballet.likelihood.hands import HandModel, fit_hands, hand_centres, update_hands
 from torchballet.likelihood.masks import limb_mask_set, torso_mask
 from torchballet.likelihood.observation import edge_structure, limb_radius_px
 from torchballet.likelihood.scoring import edge_limbs, project_poses, scale_widths
@@ -158,8 +159,8 @@ def first_frame_models(
     camera: Camera,
     config: ImageLikelihoodConfig,
     torso: TorsoBox,
-) -> tuple[torch.Tensor, BackgroundModel, AppearanceModel]:
-    """Each video's reference blocks, background and arm colours from its first frame.
+) -> tuple[torch.Tensor, BackgroundModel, AppearanceModel, HandModel | None]:
+    """Each video's reference blocks, background, arm and hand colours from its first frame.
 
     Args:
         first_observation: checked first frames, RGB in ``[0, 1]``, :math:`(B, 3, H, W)`.
@@ -173,7 +174,8 @@ def first_frame_models(
 
     Returns:
         the reference block histograms :math:`(B, 4, n_blocks, bins^3)`, the
-        background model and the arms' colour model.
+        background model, the arms' colour model and the hands' (``None`` unless
+        ``config.uses_hands``).
     """
     c = config
     proj = project_poses(pose[:, None], body, camera, c, radius_scale)
@@ -193,7 +195,19 @@ def first_frame_models(
         trusted_fill=trusted,
     )
     appearance = fit_foreground(model_features, inside, bins=c.colour_bins)
-    return reference, background, appearance
+    hands = None
+    if c.uses_hands:
+        hands = fit_hands(
+            model_features, inside, hand_centres(pose, body, camera, c.hand_reach),
+            _hand_radius_px(body, camera, c), bins=c.colour_bins, background=seen,
+            torso=torso(h, w), stride=c.model_stride, max_overlap=c.hand_max_overlap,
+        )
+    return reference, background, appearance, hands
+
+
+def _hand_radius_px(body: ArmBody, camera: Camera, config: ImageLikelihoodConfig) -> float:
+    """The scored hand disc's radius in full-resolution pixels."""
+    return config.hand_radius * body.hand_length * camera.scale
 
 
 def update_models(
@@ -211,7 +225,8 @@ def update_models(
     config: ImageLikelihoodConfig,
     torso: TorsoBox,
     index: torch.Tensor | None = None,
-) -> tuple[BackgroundModel, AppearanceModel, torch.Tensor | None]:
+    hands: HandModel | None = None,
+) -> tuple[BackgroundModel, AppearanceModel, torch.Tensor | None, HandModel | None]:
     """The models after one tracked frame (see :meth:`ImageLikelihood.update`).
 
     Args:
@@ -228,10 +243,13 @@ def update_models(
         config: the likelihood's configuration.
         torso: the video's torso box.
         index: the colour bins of ``features`` (``colour_bin_index``) if already computed.
+        hands: the hands' colour model or ``None``; it follows the frame when
+            ``config.hand_rate > 0``.
 
     Returns:
-        the background, the arms' colour model and the reference blocks (the same
-        object unless ``kl_update`` changes them).
+        the background, the arms' colour model, the reference blocks (the same
+        object unless ``kl_update`` changes them) and the hands' model (the same
+        object unless ``hand_rate > 0``).
 
     Raises:
         ShapeError: frames of another size than the first.
@@ -271,4 +289,12 @@ def update_models(
         arm = conf.repeat_interleave(2, dim=1)  # (B, 4)
         share = (c.fg_rate * arm * (arm >= c.fg_min_confidence)).reshape(nb, 4, 1, 1)
         reference = (1.0 - share) * ref + share * blocks
-    return background, appearance, reference
+    if hands is not None and c.uses_hands and c.hand_rate > 0:
+        hands = update_hands(
+            hands, features, inside, hand_centres(estimate.detach().to(torch.float32), body,
+                                                  camera, c.hand_reach),
+            _hand_radius_px(body, camera, c), conf.amin(1), bins=c.colour_bins,
+            rate=c.hand_rate, min_confidence=c.fg_min_confidence, torso=torso(h, w),
+            stride=c.model_stride,
+        )
+    return background, appearance, reference, hands

@@ -40,21 +40,13 @@ from torchballet.likelihood.appearance import (
     TorsoBox,
     first_frame_models,
     fit_widths,
-    limb_regions,
     update_models,
 )
 from torchballet.likelihood.background import BackgroundModel, reduce_frames
 from torchballet.likelihood.config import TEXTURE_MODELS, ImageLikelihoodConfig
 from torchballet.likelihood.distortion import apply_distortion
 from torchballet.likelihood.foreground import AppearanceModel, foreground_probability
-from torchballet.likelihood.hands import (
-    HandModel,
-    fit_hands,
-    hand_centres,
-    hand_log_likelihood,
-    hand_samples,
-    update_hands,
-)
+from torchballet.likelihood.hands import HandModel, hand_log_likelihood, hand_samples
 from torchballet.likelihood.observation import (
     Observation,
     appearance_maps,
@@ -203,66 +195,28 @@ class ImageLikelihood(MeasurementModel):
                               features[b : b + 1])
             for b in range(first_observation.shape[0])
         ]
-        scales, references, backgrounds, appearances = zip(*learned)
+        scales, references, backgrounds, appearances, hands = zip(*learned)
         self.radius_scale_ = None if scales[0] is None else torch.cat(scales)
         self.reference_ = torch.cat(references)
         self.background_ = BackgroundModel(*(torch.cat(t) for t in zip(*backgrounds)))
         self.appearance_ = AppearanceModel(torch.cat([a.histogram for a in appearances]))
-        self.hands_ = None
-        if self.config.uses_hands:
-            hands = [
-                self._first_hands(first_observation[b : b + 1], pose[b : b + 1], scales[b])
-                for b in range(first_observation.shape[0])
-            ]
-            self.hands_ = HandModel(*(torch.cat(t) for t in zip(*hands)))
+        self.hands_ = None if hands[0] is None else HandModel(
+            *(torch.cat(t) for t in zip(*hands))
+        )
 
     def _first_frame(
         self, frame: torch.Tensor, pose: torch.Tensor, features: torch.Tensor
-    ) -> tuple[torch.Tensor | None, torch.Tensor, BackgroundModel, AppearanceModel]:
-        """Widths, reference blocks, background and colours of one video, ``(1, ...)``."""
+    ) -> tuple[
+        torch.Tensor | None, torch.Tensor, BackgroundModel, AppearanceModel, HandModel | None
+    ]:
+        """Widths, reference blocks, background, arm and hand colours of one video."""
         c = self.config
         scale = fit_widths(frame, pose, self.body, self.camera, c) if c.fit_widths else None
-        reference, background, appearance = first_frame_models(
+        reference, background, appearance, hands = first_frame_models(
             frame, pose, features, scale, body=self.body, camera=self.camera, config=c,
             torso=self._torso,
         )
-        return scale, reference, background, appearance
-
-    def _first_hands(
-        self, frame: torch.Tensor, pose: torch.Tensor, scale: torch.Tensor | None
-    ) -> HandModel:
-        """The hands' colour model of one video, from its first frame."""
-        c = self.config
-        small = self._model_features(frame)
-        seen, inside = limb_regions(pose, small.shape[-2], small.shape[-1], scale,
-                                    body=self.body, camera=self.camera, config=c,
-                                    torso=self._torso)
-        centres = hand_centres(pose, self.body, self.camera, c.hand_reach)
-        radius = c.hand_radius * self.body.hand_length * self.camera.scale
-        torso = self._torso(small.shape[-2], small.shape[-1])
-        return fit_hands(small, inside, centres, radius, bins=c.colour_bins, background=seen,
-                         torso=torso, stride=c.model_stride, max_overlap=c.hand_max_overlap)
-
-    def _update_hands(
-        self, features: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
-    ) -> HandModel:
-        """The hands' model after a tracked frame (``hand_rate > 0``)."""
-        assert self.hands_ is not None
-        c = self.config
-        nb, _, h, w = features.shape
-        scale = self.radius_scale_
-        if scale is not None and scale.shape[0] != nb:
-            scale = scale.expand(nb, -1)
-        pose = estimate.detach().to(torch.float32)
-        _, inside = limb_regions(pose, h, w, scale, body=self.body, camera=self.camera,
-                                 config=c, torso=self._torso)
-        centres = hand_centres(pose, self.body, self.camera, c.hand_reach)
-        radius = c.hand_radius * self.body.hand_length * self.camera.scale
-        return update_hands(
-            self.hands_, features, inside, centres, radius, confidence.amin(1),
-            bins=c.colour_bins, rate=c.hand_rate, min_confidence=c.fg_min_confidence,
-            torso=self._torso(h, w), stride=c.model_stride,
-        )
+        return scale, reference, background, appearance, hands
 
     def update(
         self, observation: torch.Tensor, estimate: torch.Tensor, confidence: torch.Tensor
@@ -307,14 +261,12 @@ class ImageLikelihood(MeasurementModel):
         if checked is None or checked[0] is not observation or checked[1] != observation._version:
             check_finite(observation, "observation", frame_dim=0)  # not the prepared frames
         features = self._model_features(observation)
-        self.background_, self.appearance_, self.reference_ = update_models(
+        self.background_, self.appearance_, self.reference_, self.hands_ = update_models(
             observation, estimate, confidence, features, background=self.background_,
             appearance=self.appearance_, reference=self.reference_,
             radius_scale=self.radius_scale_, body=self.body, camera=self.camera, config=c,
-            torso=self._torso, index=self._bin_index(features),
+            torso=self._torso, index=self._bin_index(features), hands=self.hands_,
         )
-        if c.uses_hands and c.hand_rate > 0 and self.hands_ is not None:
-            self.hands_ = self._update_hands(features, estimate, confidence)
 
     def _radius_px(self) -> float:
         return limb_radius_px(self.body, self.camera)
