@@ -325,14 +325,13 @@ def track_video(
     from torchballet.report.html import write_html_report
     from torchballet.report.track_figures import display_names, frame_labels, plot_primitive_probs
     from torchballet.report.video import write_overlay_video
+    from torchballet.track.mixture_config import MixtureConfig
     from torchballet.track.tracker import Tracker
 
     o = options
     lik = ImageLikelihood(
         body, camera, ImageLikelihoodConfig(distortion=o.distortion, hand_weight=o.hand_weight)
     )
-    from torchballet.track.mixture_config import MixtureConfig
-
     mixture = MixtureConfig.image_search() if o.search == "image" else None
     tracker = Tracker(model, lik, n_particles=o.n_particles, dynamics=o.dynamics, seed=o.seed,
                       mixture_config=mixture)
