@@ -202,3 +202,21 @@ def test_hands_out_of_the_frame_are_not_usable():
     assert not bool(model.usable.any())
     with pytest.raises(ShapeError):
         fit_hands(small, inside, far[:, :1], 4.0, bins=8)
+
+
+def test_proposal_score_is_the_hand_term_or_the_whole_likelihood():
+    frame = draw_with_hands(POSE)
+    lik = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(hand_weight=1.5))
+    lik.initialize(frame[None], POSE[None])
+    obs = lik.prepare(frame[None])
+    angles = POSE + 0.2 * torch.randn(1, 9, 2, 4, generator=torch.Generator().manual_seed(2))
+    pts = hand_samples(angles, BODY, CAM)
+    want = hand_log_likelihood(obs.hand_ratio, pts, weight=1.5, clip=2.0, stride=2)
+    torch.testing.assert_close(lik.proposal_log_likelihood_arms(angles, obs), want)
+    # no usable hands: the proposal score is the likelihood itself
+    plain = ImageLikelihood(BODY, CAM, ImageLikelihoodConfig(hand_weight=1.5))
+    bare = draw_figure(POSE, cam=CAM, size=SIZE)
+    plain.initialize(bare[None], POSE[None])
+    o2 = plain.prepare(bare[None])
+    assert torch.equal(plain.proposal_log_likelihood_arms(angles, o2),
+                       plain.log_likelihood_arms(angles, o2))

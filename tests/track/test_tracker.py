@@ -562,6 +562,20 @@ def test_image_search_preset_redraws_free_arms() -> None:
     assert not torch.equal(image.angles, plain.angles)
 
 
+def test_cheap_image_proposal() -> None:
+    # AngleLikelihood's proposal score is its likelihood: drawing by it changes nothing
+    truth, _ = up_down_truth(8)
+    runs = [
+        Tracker(up_down_model(), AngleLikelihood(0.1), n_particles=32,
+                mixture_config=MixtureConfig(free_mode=True, image_jump_fraction=0.2,
+                                             image_proposal=how)).track(truth, truth[0])
+        for how in ("likelihood", "cheap")
+    ]
+    assert torch.equal(runs[0].angles, runs[1].angles)
+    with pytest.raises(ConfigError, match="image_proposal"):
+        MixtureConfig(image_proposal="hands")
+
+
 def test_mocap_preset_keeps_the_free_mode() -> None:
     # torchballet clean and the smoothing study were measured with it on.
     assert MixtureConfig.for_mocap().free_mode

@@ -282,6 +282,15 @@ register(
 )
 register(
     TrackerPreset(
+        "mixture_image_hands",
+        "mixture",
+        mixture=MixtureConfig(free_mode=True, image_jump_fraction=0.1, bank_size=256,
+                              image_proposal="cheap"),
+        description="mixture_image drawn by the hands' colour alone (the cheap proposal)",
+    )
+)
+register(
+    TrackerPreset(
         "mixture_image_gradient",
         "mixture",
         mixture=MixtureConfig(free_mode=True, image_jump_fraction=0.1, gradient_steps=2),

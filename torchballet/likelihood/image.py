@@ -434,6 +434,28 @@ class ImageLikelihood(MeasurementModel):
                                               stride=c.model_stride).to(arms.dtype)
         return arms
 
+    def proposal_log_likelihood_arms(
+        self, angles: torch.Tensor, observation: Observation
+    ) -> torch.Tensor:
+        """A cheap per-arm score to draw proposals by: the hands' colour term alone.
+
+        Without a usable hand term it is the full :meth:`log_likelihood_arms`.
+
+        Args:
+            angles: particles, radians, shape :math:`(B, P, A=2, J=4)`.
+            observation: from :meth:`prepare` on the ``B`` frames.
+        """
+        c = self.config
+        if not c.uses_hands or observation.hand_ratio is None or self.hands_ is None or not bool(
+            self.hands_.usable.any()
+        ):
+            return self.log_likelihood_arms(angles, observation)
+        check_particles(angles, observation, c, self.reference_)
+        pts = hand_samples(angles, self.body, self.camera, reach=c.hand_reach,
+                           radius=c.hand_radius)
+        return hand_log_likelihood(observation.hand_ratio, pts, weight=c.hand_weight,
+                                   clip=c.hand_clip, stride=c.model_stride)
+
     def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
         """Shoulder, elbow, wrist pixels :math:`(B, T, A, 3, 2)` of poses :math:`(B, T, A, J)`."""
         return keypoints_2d(angles, self.body, self.camera)

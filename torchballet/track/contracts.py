@@ -102,6 +102,15 @@ class MeasurementModel(ABC):
         """Joint log-likelihood :math:`(B, P)`: the sum over the arms."""
         return self.log_likelihood_arms(angles, prepared).sum(-1)
 
+    def proposal_log_likelihood_arms(self, angles: torch.Tensor, prepared: Any) -> torch.Tensor:
+        """A cheaper per-arm score that proposals may draw by, :math:`(B, P, A)`.
+
+        Proposals (the image re-draws of the mixture) only need *some* function of the
+        frame to draw by: the filter's importance factors keep the weights exact with
+        whichever is used. The default is :meth:`log_likelihood_arms` itself.
+        """
+        return self.log_likelihood_arms(angles, prepared)
+
     def initialize(self, first_observation: Any, pose: torch.Tensor) -> None:  # noqa: B027
         """Learn what the likelihood needs from the first frame at a known pose.
 
@@ -187,10 +196,14 @@ class FrameScore(NamedTuple):
     Attributes:
         arms: ``angles (B, N, A, J) -> (B, N, A)`` per-arm log-likelihoods (any ``N``).
         grad: ``angles (B, N, A, J) -> (B, N, A, J)``, the gradient of ``arms(...).sum()``.
+        proposal: ``angles (B, N, A, J) -> (B, N, A)``, a cheaper score to draw
+            proposals by (:meth:`MeasurementModel.proposal_log_likelihood_arms`);
+            ``None``: ``arms``.
     """
 
     arms: Callable[[torch.Tensor], torch.Tensor]
     grad: Callable[[torch.Tensor], torch.Tensor]
+    proposal: Callable[[torch.Tensor], torch.Tensor] | None = None
 
 
 class DynamicsModel(ABC, Generic[S]):

@@ -94,6 +94,10 @@ class MixtureConfig:
         image_jump_prior: the prior probability ``r`` per frame that an arm
             re-enters at a bank pose; the re-drawn arms are weighted by ``r / f``
             times the bank's uniform-over-proposal ratio.
+        image_proposal: what the re-draws are drawn by: ``"likelihood"`` (the frame's
+            per-arm log-likelihood of every bank pose) or ``"cheap"`` (the
+            measurement model's ``proposal_log_likelihood_arms``: for the image
+            likelihood, the hands' colour term alone); the weights stay exact either way.
         bank_size: poses in the bank: half the points of the mean trajectories
             (evenly subsampled), half spread over the training poses' range (in the
             free mode when ``free_mode``).
@@ -137,6 +141,7 @@ class MixtureConfig:
     image_jump_fraction: float = 0.0
     image_jump_prior: float = 0.01
     bank_size: int = 256
+    image_proposal: str = "likelihood"
     anneal_layers: int = 0
     anneal_survival: float = 0.5
     anneal_spread: float = 0.5
@@ -266,6 +271,11 @@ class MixtureConfig:
             raise ConfigError(
                 "MixtureConfig needs anneal_spread >= 0 and anneal_min_std >= 0, got "
                 f"{self.anneal_spread}, {self.anneal_min_std}"
+            )
+        if self.image_proposal not in ("likelihood", "cheap"):
+            raise ConfigError(
+                f"MixtureConfig.image_proposal must be 'likelihood' or 'cheap', got "
+                f"{self.image_proposal!r}"
             )
         if self.bank_size < 2:
             raise ConfigError(f"MixtureConfig.bank_size must be >= 2, got {self.bank_size}")

@@ -128,7 +128,8 @@ def image_jump(
     bank, bank_k, bank_ph, bank_free = dyn.bank
     n, j = bank.shape
     b, p, a = state.primitive.shape
-    ll = frame.arms(bank.view(1, n, 1, j).expand(b, n, a, j))  # (B, N, A)
+    score = frame.proposal if c.image_proposal == "cheap" and frame.proposal else frame.arms
+    ll = score(bank.view(1, n, 1, j).expand(b, n, a, j))  # (B, N, A)
     ll = torch.nan_to_num(ll.detach().float(), nan=-math.inf, posinf=-math.inf)
     soft = torch.softmax(ll.transpose(1, 2), -1)  # (B, A, N)
     soft = torch.nan_to_num(soft, nan=0.0)  # an all -inf row: uniform below

@@ -278,11 +278,15 @@ class Tracker:
 
         def step(s: Any, obs: Any) -> Any:
             pred = dyn.predict(s, gen)
-            frame = FrameScore(functools.partial(arms, obs=obs), functools.partial(grad, obs=obs))
+            frame = FrameScore(functools.partial(arms, obs=obs), functools.partial(grad, obs=obs),
+                               functools.partial(proposal, obs=obs))
             return dyn.refine(pred, s, frame, gen)
 
         def arms(angles: torch.Tensor, obs: Any) -> torch.Tensor:
             return lik.log_likelihood_arms(angles, obs)
+
+        def proposal(angles: torch.Tensor, obs: Any) -> torch.Tensor:
+            return lik.proposal_log_likelihood_arms(angles, obs)
 
         def grad(angles: torch.Tensor, obs: Any) -> torch.Tensor:
             with torch.enable_grad():
