@@ -295,6 +295,6 @@ def update_models(
                                                   camera, c.hand_reach),
             _hand_radius_px(body, camera, c), conf.amin(1), bins=c.colour_bins,
             rate=c.hand_rate, min_confidence=c.fg_min_confidence, torso=torso(h, w),
-            stride=c.model_stride,
+            stride=c.model_stride, index=index,
         )
     return background, appearance, reference, hands

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 
 from torchballet._checks import check_finite, check_shape
 from torchballet.errors import ConfigError, ShapeError
+from torchballet.likelihood.texture import pixel_grid
 
 __all__ = [
     "EDGE_DETECTORS",
@@ -303,12 +304,8 @@ def contrast_weights(
     pts = start[:, :, None] + frac[None, None, :, None] * vec[:, :, None]  # (B, S, n, 2)
     side = torch.tensor([1.0, -1.0], dtype=seg.dtype, device=seg.device).reshape(2, 1, 1, 1, 1)
     both = pts[None] + side * offset * normal[None, :, :, None]  # (2, B, S, n, 2)
-    scale = torch.tensor([2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=seg.dtype,
-                         device=seg.device)
     pts_all = both.permute(1, 0, 2, 3, 4).reshape(nb, 1, 2 * ns * n_points, 2)
-    if stride != 1:
-        pts_all = (pts_all - 0.5 * (stride - 1)) / stride
-    grid = pts_all * scale - 1.0
+    grid = pixel_grid(pts_all, h, w, stride)
     vals = F.grid_sample(probability, grid, mode="bilinear", padding_mode="border",
                          align_corners=True).reshape(nb, 2, ns, n_points)
     contrast = (vals[:, 0] - vals[:, 1]).abs().mean(-1)

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 
 from torchballet._checks import check_shape
 from torchballet.errors import ConfigError, ShapeError
-from torchballet.likelihood.texture import colour_histogram, histogram_log_density
+from torchballet.likelihood.texture import colour_histogram, histogram_log_density, pixel_grid
 
 __all__ = [
     "AppearanceModel",
@@ -254,16 +254,9 @@ def ratio_texture_log_likelihood(
         raise ConfigError(f"texture clip must be > 0, got {clip}")
     nb, npart, _, n_blocks, ns, _ = samples.shape
     h, w = log_ratio.shape[-2:]
-    scale = torch.tensor(
-        [2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=samples.dtype, device=samples.device
-    )
     # One map per (video, limb), each read at its own limb's samples.
-    grid = samples.transpose(1, 2).reshape(nb * N_LIMBS, 1, npart * n_blocks * ns, 2)
-    # (in place on the fresh buffer the first arithmetic makes; no backward needs it)
-    if stride != 1:
-        grid = (grid - 0.5 * (stride - 1)).div_(stride).mul_(scale).sub_(1.0)
-    else:
-        grid = (grid * scale).sub_(1.0)
+    grid = pixel_grid(samples.transpose(1, 2).reshape(nb * N_LIMBS, 1, npart * n_blocks * ns, 2),
+                      h, w, stride)
     maps = log_ratio.to(grid.dtype).reshape(nb * N_LIMBS, 1, h, w)
     vals = F.grid_sample(maps, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
     block = vals.reshape(nb, N_LIMBS, npart, n_blocks, ns).mean(-1)

@@ -33,7 +33,7 @@ from torchballet.body.camera import Camera, keypoints_2d
 from torchballet.body.kinematics import ArmBody
 from torchballet.errors import ConfigError
 from torchballet.likelihood.foreground import AppearanceModel, log_ratio_maps
-from torchballet.likelihood.texture import colour_histogram
+from torchballet.likelihood.texture import colour_bin_index, colour_histogram, pixel_grid
 
 __all__ = [
     "HandModel",
@@ -182,16 +182,17 @@ def fit_hands(
         raise ConfigError(f"hand max_overlap must be in (0, 1], got {max_overlap}")
     hands, dressed, _ = _hand_masks(features, inside, centres, radius, stride, torso)
     hands_f = hands.to(torch.float32)
-    hist = colour_histogram(features, hands_f, bins)  # (B, 1, n), smoothed: the density
-    raw = colour_histogram(features, hands_f, bins, smooth=False)
+    index = colour_bin_index(features, bins)
+    hist = colour_histogram(features, hands_f, bins, index=index)  # smoothed: the density
+    raw = colour_histogram(features, hands_f, bins, smooth=False, index=index)
     others = inside[:, [1, 3]].to(torch.float32)
     if background is not None:
         check_shape(background, (nb, 1, h, w), "background")
         others = torch.cat([others, background.to(torch.float32)], 1)
-    ref = colour_histogram(features, others, bins, smooth=False)
+    ref = colour_histogram(features, others, bins, smooth=False, index=index)
     overlap = torch.sqrt(raw * ref).sum(-1).amax(-1)  # (B,)
     usable = (hands_f.flatten(1).sum(-1) >= min_pixels) & (overlap <= max_overlap)
-    clothes = colour_histogram(features, dressed.to(torch.float32), bins)
+    clothes = colour_histogram(features, dressed.to(torch.float32), bins, index=index)
     return HandModel(hist, usable, overlap, clothes)
 
 
@@ -199,7 +200,7 @@ def update_hands(
     model: HandModel, features: torch.Tensor, inside: torch.Tensor, centres: torch.Tensor,
     radius: float, confidence: torch.Tensor, *, bins: int, rate: float,
     min_confidence: float, torso: torch.Tensor | None = None, stride: int = 1,
-    min_pixels: int = 4,
+    min_pixels: int = 4, index: torch.Tensor | None = None,
 ) -> HandModel:
     """Follow the hands' and the clothes' colours after a tracked frame.
 
@@ -222,6 +223,7 @@ def update_hands(
         torso: the torso box :math:`(B, 1, H, W)` or ``None``.
         stride: the features' reduction of the frames.
         min_pixels: fewer hand pixels than this: no learning for that video.
+        index: the colour bins of ``features`` (``colour_bin_index``) if already computed.
 
     Returns:
         the new :class:`HandModel`.
@@ -237,8 +239,10 @@ def update_hands(
     seen = hands_f.flatten(1).sum(-1) >= min_pixels
     conf = confidence.detach().to(torch.float32)
     w = (rate * conf * ((conf >= min_confidence) & seen)).view(nb, 1, 1)
-    new_hist = colour_histogram(features, hands_f, bins)
-    new_clothes = colour_histogram(features, dressed.to(torch.float32), bins)
+    if index is None:
+        index = colour_bin_index(features, bins)
+    new_hist = colour_histogram(features, hands_f, bins, index=index)
+    new_clothes = colour_histogram(features, dressed.to(torch.float32), bins, index=index)
     return HandModel((1.0 - w) * hist + w * new_hist, usable, overlap,
                      (1.0 - w) * clothes + w * new_clothes)
 
@@ -291,13 +295,7 @@ def hand_log_likelihood(
         raise ConfigError(f"hand clip must be > 0, got {clip}")
     nb, npart, na, ns, _ = samples.shape
     h, w = ratio.shape[-2:]
-    scale = torch.tensor(
-        [2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=samples.dtype, device=samples.device
-    )
-    grid = samples.reshape(nb, 1, npart * na * ns, 2)
-    if stride != 1:
-        grid = (grid - 0.5 * (stride - 1)) / stride
-    grid = grid * scale - 1.0
+    grid = pixel_grid(samples.reshape(nb, 1, npart * na * ns, 2), h, w, stride)
     vals = F.grid_sample(ratio.to(grid.dtype), grid, mode="bilinear", padding_mode="zeros",
                          align_corners=True)
     mean = vals.reshape(nb, npart, na, ns).mean(-1)

@@ -422,17 +422,20 @@ class ImageLikelihood(MeasurementModel):
         if self.config.distortion if distortion is None else distortion:
             per_limb = apply_distortion(per_limb, ratio)
         arms = per_limb.reshape(*per_limb.shape[:-1], 2, 2).sum(-1)
-        c = self.config
-        if c.uses_hands:
+        if self.config.uses_hands:
             if observation.hand_ratio is None:
                 raise ShapeError("the observation has no hand map: prepare it with a "
                                  "likelihood whose hand_weight is > 0")
-            pts = hand_samples(angles, self.body, self.camera, reach=c.hand_reach,
-                               radius=c.hand_radius)
-            arms = arms + hand_log_likelihood(observation.hand_ratio, pts,
-                                              weight=c.hand_weight, clip=c.hand_clip,
-                                              stride=c.model_stride).to(arms.dtype)
+            arms = arms + self._hand_term(angles, observation.hand_ratio).to(arms.dtype)
         return arms
+
+    def _hand_term(self, angles: torch.Tensor, hand_ratio: torch.Tensor) -> torch.Tensor:
+        """The hands' colour term per arm :math:`(B, P, A)` of checked particles."""
+        c = self.config
+        pts = hand_samples(angles, self.body, self.camera, reach=c.hand_reach,
+                           radius=c.hand_radius)
+        return hand_log_likelihood(hand_ratio, pts, weight=c.hand_weight, clip=c.hand_clip,
+                                   stride=c.model_stride)
 
     def proposal_log_likelihood_arms(
         self, angles: torch.Tensor, observation: Observation
@@ -451,10 +454,7 @@ class ImageLikelihood(MeasurementModel):
         ):
             return self.log_likelihood_arms(angles, observation)
         check_particles(angles, observation, c, self.reference_)
-        pts = hand_samples(angles, self.body, self.camera, reach=c.hand_reach,
-                           radius=c.hand_radius)
-        return hand_log_likelihood(observation.hand_ratio, pts, weight=c.hand_weight,
-                                   clip=c.hand_clip, stride=c.model_stride)
+        return self._hand_term(angles, observation.hand_ratio)
 
     def keypoints(self, angles: torch.Tensor) -> torch.Tensor:
         """Shoulder, elbow, wrist pixels :math:`(B, T, A, 3, 2)` of poses :math:`(B, T, A, J)`."""

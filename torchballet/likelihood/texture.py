@@ -115,6 +115,33 @@ def block_histograms(features: torch.Tensor, samples: torch.Tensor, bins: int = 
     return hist.transpose(1, 2).reshape(features.shape[0], *lead, hist.shape[1])
 
 
+
+def pixel_grid(points: torch.Tensor, height: int, width: int, stride: int = 1) -> torch.Tensor:
+    """Pixel points as ``grid_sample`` coordinates (``align_corners=True``).
+
+    Args:
+        points: ``(u, v)`` in full-resolution pixels, shape :math:`(..., 2)`.
+        height: ``H`` of the map that will be read.
+        width: ``W`` of that map.
+        stride: the map is of frames reduced ``stride`` times (pixel centres at
+            ``stride * i + (stride - 1) / 2``).
+
+    Returns:
+        coordinates in ``[-1, 1]`` inside the map, the shape of ``points`` (a fresh
+        tensor, differentiable in ``points``).
+
+    Example:
+        >>> pixel_grid(torch.tensor([[0.0, 0.0], [9.0, 4.0]]), 5, 10)
+        tensor([[-1., -1.],
+                [ 1.,  1.]])
+    """
+    scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)],
+                         dtype=points.dtype, device=points.device)
+    # in place on the fresh buffer the first arithmetic makes; no backward needs it
+    if stride != 1:
+        return (points - 0.5 * (stride - 1)).div_(stride).mul_(scale).sub_(1.0)
+    return (points * scale).sub_(1.0)
+
 def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) -> torch.Tensor:
     """Block histograms in bin-major layout: samples ``(B, M, ns, 2)`` -> ``(B, bins^C, M)``.
 
@@ -128,10 +155,7 @@ def _histogram_planes(features: torch.Tensor, samples: torch.Tensor, bins: int) 
     if bins == 1:
         return torch.ones(nb, 1, m, dtype=samples.dtype, device=samples.device)
     # Pixels to grid_sample's [-1, 1] (align_corners=True), sample-major order.
-    scale = torch.tensor(
-        [2.0 / max(w - 1, 1), 2.0 / max(h - 1, 1)], dtype=samples.dtype, device=samples.device
-    )
-    grid = (samples.transpose(1, 2) * scale).sub_(1.0).reshape(nb, 1, ns * m, 2)
+    grid = pixel_grid(samples.transpose(1, 2), h, w).reshape(nb, 1, ns * m, 2)
     vals = F.grid_sample(
         features.to(grid.dtype), grid, mode="bilinear", padding_mode="border", align_corners=True
     ).reshape(nb, nc, 1, ns * m)
